@@ -44,10 +44,20 @@ def policy_from_occupancy(mu: np.ndarray) -> np.ndarray:
     return np.where(safe, mu / np.where(safe, total, 1.0), 1.0 / A)
 
 
-def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray) -> tuple[np.ndarray, float]:
+SOLVERS = ("auto", "columns", "highs-ipm")
+# Column generation needs at least k plans; beyond this many features the full LP is faster
+# (measured: docs/benchmarks.md, "LPAL solvers").
+COLUMNS_MAX_FEATURES = 16
+
+
+def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str = "auto") -> tuple[np.ndarray, float]:
     """Solve the LP of Eqs. 11 / 20: max nu s.t. nu <= F_i mu - v^E_i for all i, mu in G.
 
-    Returns (mu (S, A), nu). Solved with HiGHS on sparse matrices.
+    Returns (mu (S, A), nu). ``solver``: ``"columns"`` (column generation over
+    deterministic policies, :mod:`learning.column_generation`), ``"highs-ipm"`` (the whole
+    sparse LP in HiGHS), or ``"auto"`` (columns for at most ``COLUMNS_MAX_FEATURES``
+    features). Both reach the same optimum; they may return different optimal occupancies
+    when the optimum is not unique.
     """
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
     vE = np.asarray(expert_features, dtype=float)
@@ -55,6 +65,13 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray) -> tuple[np.ndar
         raise ValueError(f"expert_features must have shape ({k},), got {vE.shape}")
     if not np.all(np.isfinite(vE)):
         raise ValueError("expert_features contain NaN or infinite values")
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    if solver == "columns" or (solver == "auto" and k <= COLUMNS_MAX_FEATURES):
+        from .column_generation import max_margin_columns
+
+        res = max_margin_columns(mdp, vE)
+        return res.mu, res.margin
     n = S * A
     # variables: mu (n) then nu; minimise -nu
     c = np.zeros(n + 1)
@@ -71,7 +88,7 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray) -> tuple[np.ndar
     return res.x[:n].reshape(S, A), float(res.x[-1])
 
 
-def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None) -> LearnerResult:
+def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None, solver: str = "auto") -> LearnerResult:
     """LPAL (Eqs. 11-12): the policy maximising the worst-case feature margin over the expert.
 
     Give either ``demos`` (the expert's counts are then the Monte Carlo estimate of Eq. 13)
@@ -81,18 +98,18 @@ def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None) -> 
     if (demos is None) == (expert_features is None):
         raise ValueError("lpal needs exactly one of demos or expert_features")
     vE = monte_carlo_feature_expectations(mdp, demos) if expert_features is None else expert_features
-    return _max_margin_result(mdp, vE, t0)
+    return _max_margin_result(mdp, vE, t0, solver)
 
 
-def _max_margin_result(mdp: MDP, expert_features: np.ndarray, t0: float) -> LearnerResult:
-    mu, margin = max_margin_occupancy(mdp, expert_features)
+def _max_margin_result(mdp: MDP, expert_features: np.ndarray, t0: float, solver: str) -> LearnerResult:
+    mu, margin = max_margin_occupancy(mdp, expert_features, solver=solver)
     return LearnerResult(
         policy=policy_from_occupancy(mu),
         weights=None,
         iterations=1,
         objective=[margin],
         seconds=time.perf_counter() - t0,
-        info={"margin": margin, "expert_features": np.asarray(expert_features, dtype=float)},
+        info={"margin": margin, "expert_features": np.asarray(expert_features, dtype=float), "solver": solver},
     )
 
 
@@ -108,8 +125,8 @@ def bootstrapped_feature_bounds(mdp: MDP, demos) -> np.ndarray:
     return V @ mdp.initial
 
 
-def bootstrapped_lpal(mdp: MDP, demos) -> LearnerResult:
+def bootstrapped_lpal(mdp: MDP, demos, *, solver: str = "auto") -> LearnerResult:
     """Analytically bootstrapped LPAL (Eqs. 19-20): LPAL against v^E_i, the best value of
     each feature among the policies that agree with the expert on the demonstrated states."""
     t0 = time.perf_counter()
-    return _max_margin_result(mdp, bootstrapped_feature_bounds(mdp, demos), t0)
+    return _max_margin_result(mdp, bootstrapped_feature_bounds(mdp, demos), t0, solver)

@@ -218,6 +218,35 @@ def test_bootstrapped_lpal_bounds_dominate_expert():
     np.testing.assert_allclose(res.policy.sum(axis=1), 1)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_lpal_column_generation_matches_full_lp(seed):
+    from learning.lpal import max_margin_occupancy
+
+    rng = np.random.default_rng(seed)
+    mdp = random_mdp(rng, S=6, A=3, k=3)
+    vE = rng.random(3) * 3
+    mu_lp, nu_lp = max_margin_occupancy(mdp, vE, solver="highs-ipm")
+    mu_cg, nu_cg = max_margin_occupancy(mdp, vE, solver="columns")
+    assert nu_cg == pytest.approx(nu_lp, abs=1e-7)
+    # the column mixture is a valid occupancy (Eq. 5) that attains its margin
+    from learning.lpal import flow_constraints
+
+    np.testing.assert_allclose(flow_constraints(mdp) @ mu_cg.reshape(-1), mdp.initial, atol=1e-9)
+    assert np.all(mu_cg >= -1e-12)
+    assert (np.asarray(mdp.F.T @ mu_cg.reshape(-1)).ravel() - vE).min() == pytest.approx(nu_cg, abs=1e-9)
+    # and no deterministic policy does better on its own (the optimum is over mixtures)
+    S, A = mdp.n_states, mdp.n_actions
+    for acts in itertools.product(range(A), repeat=S):
+        pi = np.eye(A)[list(acts)]
+        assert (feature_expectations(mdp, pi) - vE).min() <= nu_cg + 1e-9
+
+
+def test_lpal_solver_is_validated():
+    d = gridworld(4, 4, seed=0)
+    with pytest.raises(ValueError, match="solver"):
+        lpal(d.mdp, expert_features=np.zeros(4), solver="simplex?")
+
+
 def test_hoeffding_bound_and_inverse_agree():
     kw = dict(gamma=0.9, f_min=0.0, f_max=1.0)
     m = trajectories_needed(50, 0.5, 0.05, **kw)
