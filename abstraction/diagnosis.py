@@ -53,4 +53,4 @@ def on_policy_model(env, domain: RacetrackDomain, trajectories: Sequence, *, rol
     P = (sp.diags((~visited).astype(float)) @ P + sp.diags(np.where(visited, 1.0 / np.maximum(n, 1), 0.0)) @ counts).tocsr()
     new = dynamics_from_matrix(P, S)
     mdp = build_racetrack_mdp(new, domain.mdp.initial, domain.mdp.gamma)
-    return RacetrackDomain(mdp, domain.weights, domain.coordinates, domain.states, domain.track, new), int(visited.sum())
+    return RacetrackDomain(mdp, domain.weights, domain.coordinates, domain.states, domain.track, new, domain.restart), int(visited.sum())

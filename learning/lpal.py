@@ -9,7 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from .mdp import MDP, expert_fixed
+from .mdp import MDP, expert_fixed, with_initial
 from .planning import solve_many
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
@@ -125,8 +125,10 @@ def bootstrapped_feature_bounds(mdp: MDP, demos) -> np.ndarray:
     return V @ mdp.initial
 
 
-def bootstrapped_lpal(mdp: MDP, demos, *, solver: str = "auto") -> LearnerResult:
+def bootstrapped_lpal(mdp: MDP, demos, *, solver: str = "auto", initial=None) -> LearnerResult:
     """Analytically bootstrapped LPAL (Eqs. 19-20): LPAL against v^E_i, the best value of
-    each feature among the policies that agree with the expert on the demonstrated states."""
+    each feature among the policies that agree with the expert on the demonstrated states.
+    ``initial`` as for ``bootstrapped_mmp`` (the start distribution of Eqs. 19-20)."""
     t0 = time.perf_counter()
+    mdp = with_initial(mdp, demos, initial)
     return _max_margin_result(mdp, bootstrapped_feature_bounds(mdp, demos), t0, solver)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -31,18 +33,7 @@ class MDP:
         self.T, self.n_states, self.n_actions = _as_transition_matrix(transitions, n_actions)
         self.F = _as_feature_matrix(features, self.n_states, self.n_actions)
         self.n_features = int(self.F.shape[1])
-        initial = np.asarray(initial, dtype=float)
-        if initial.shape != (self.n_states,):
-            raise ValueError(f"initial must have shape ({self.n_states},), got {initial.shape}")
-        if not np.all(np.isfinite(initial)):
-            bad = int(np.flatnonzero(~np.isfinite(initial))[0])
-            raise ValueError(f"initial distribution is not finite at state {bad}")
-        if np.any(initial < 0):
-            bad = int(np.flatnonzero(initial < 0)[0])
-            raise ValueError(f"initial distribution is negative at state {bad}: {initial[bad]}")
-        if abs(initial.sum() - 1.0) > ROW_SUM_TOL:
-            raise ValueError(f"initial distribution sums to {initial.sum():.12g}, not 1")
-        self.initial = initial
+        self.initial = _check_initial(initial, self.n_states)
         self._cache: dict = {}
 
     # ---- derived, cached views -------------------------------------------------------------
@@ -143,6 +134,21 @@ class MDP:
 
     def __repr__(self) -> str:
         return f"MDP(n_states={self.n_states}, n_actions={self.n_actions}, n_features={self.n_features}, gamma={self.gamma})"
+
+
+def _check_initial(initial, n_states: int) -> np.ndarray:
+    initial = np.asarray(initial, dtype=float)
+    if initial.shape != (n_states,):
+        raise ValueError(f"initial must have shape ({n_states},), got {initial.shape}")
+    if not np.all(np.isfinite(initial)):
+        bad = int(np.flatnonzero(~np.isfinite(initial))[0])
+        raise ValueError(f"initial distribution is not finite at state {bad}")
+    if np.any(initial < 0):
+        bad = int(np.flatnonzero(initial < 0)[0])
+        raise ValueError(f"initial distribution is negative at state {bad}: {initial[bad]}")
+    if abs(initial.sum() - 1.0) > ROW_SUM_TOL:
+        raise ValueError(f"initial distribution sums to {initial.sum():.12g}, not 1")
+    return initial
 
 
 def _as_transition_matrix(transitions, n_actions: int | None) -> tuple[sp.csr_matrix, int, int]:
@@ -281,3 +287,33 @@ def empirical_policy(mdp: MDP, demos) -> tuple[np.ndarray, np.ndarray]:
     policy = np.full((S, A), 1.0 / A)
     policy[visited] = counts[visited] / totals[visited, None]
     return policy, visited
+
+
+def demonstration_starts(mdp: MDP, demos) -> np.ndarray:
+    """alpha_hat (S,): the empirical distribution of the demonstrations' first states."""
+    trajs = mdp.check_demonstrations(demos)
+    alpha = np.zeros(mdp.n_states)
+    np.add.at(alpha, [int(arr[0, 0]) for arr in trajs], 1.0)
+    return alpha / alpha.sum()
+
+
+def with_initial(mdp: MDP, demos, initial) -> MDP:
+    """``mdp`` with the start distribution a learner should use: ``None`` keeps the model's
+    alpha, ``"demonstrations"`` uses :func:`demonstration_starts`, an (S,) array is used as is.
+
+    The bootstrapped losses (Eqs. 17, 19) compare values from alpha; when alpha spreads over
+    many states that one demonstration never saw (racetrack 2 starts anywhere), the
+    expert's constraints on S^E barely move those values, and the demonstrations' own
+    starts (an unbiased sample of alpha, the one Eq. 13 averages over) keep them informative.
+    """
+    if initial is None:
+        return mdp
+    if isinstance(initial, str):
+        if initial != "demonstrations":
+            raise ValueError(f"initial must be None, 'demonstrations' or an (S,) distribution, got {initial!r}")
+        initial = demonstration_starts(mdp, demos)
+    out = copy.copy(mdp)  # T and F were validated already and are shared, not copied
+    out.initial = _check_initial(initial, mdp.n_states)
+    # the views derived from T, F and gamma alone stay valid
+    out._cache = {k: v for k, v in mdp._cache.items() if k in ("TT", "succ", "bellman_rows", "flow", "cum")}
+    return out

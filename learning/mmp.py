@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from .mdp import MDP, empirical_policy, expert_fixed
+from .mdp import MDP, empirical_policy, expert_fixed, with_initial
 from .planning import solve
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
@@ -139,14 +139,18 @@ def mmp(
 def bootstrapped_mmp(
     mdp: MDP, demos, *, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
     iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float = 0.0,
+    initial=None,
 ) -> LearnerResult:
     """Analytically bootstrapped MMP (Eq. 17 with the subgradient of section 5.2).
 
     The expert's value is that of the best policy under w that agrees with the expert's
     empirical actions on the demonstrated states (the set G_piE of Eq. 18), found by exact
     policy iteration with those states fixed, warm-started between iterations. Options as
-    for ``mmp``.
+    for ``mmp``, plus ``initial``: the start distribution both values of Eq. 17 are taken
+    from (None: the model's alpha; "demonstrations": the demonstrations' first states, see
+    :func:`learning.mdp.with_initial`).
     """
+    mdp = with_initial(mdp, demos, initial)
     trajs = mdp.check_demonstrations(demos)
     fixed = expert_fixed(mdp, trajs)
 

@@ -247,6 +247,26 @@ def test_lpal_solver_is_validated():
         lpal(d.mdp, expert_features=np.zeros(4), solver="simplex?")
 
 
+def test_learners_can_take_the_demonstrations_start_distribution():
+    from learning.mdp import demonstration_starts, with_initial
+
+    d, pE, demos = expert_demos(8, 4, 0, n=4)
+    alpha = demonstration_starts(d.mdp, demos)
+    assert alpha.sum() == pytest.approx(1.0)
+    assert set(np.flatnonzero(alpha)) == {t[0][0] for t in demos}
+    m = with_initial(d.mdp, demos, "demonstrations")
+    np.testing.assert_array_equal(m.initial, alpha)
+    assert m.T is d.mdp.T and with_initial(d.mdp, demos, None) is d.mdp
+    with pytest.raises(ValueError, match="initial"):
+        with_initial(d.mdp, demos, "the model")
+    # with alpha = the demonstrations' starts, v^E of Eq. 19 is each feature's best value from those starts
+    res = bootstrapped_lpal(d.mdp, demos, initial="demonstrations")
+    assert np.all(res.info["expert_features"] >= feature_expectations(m, pE) - 1e-8)
+    boot = bootstrapped_mmp(d.mdp, demos, initial="demonstrations")
+    e = average_reward(d.mdp, pE, d.weights, 50)
+    assert average_reward(d.mdp, boot.policy, d.weights, 50) / e > 0.9
+
+
 def test_hoeffding_bound_and_inverse_agree():
     kw = dict(gamma=0.9, f_min=0.0, f_max=1.0)
     m = trajectories_needed(50, 0.5, 0.05, **kw)

@@ -150,6 +150,25 @@ def test_start_distributions(track2):
         start_distribution(st, "anywhere")
 
 
+def test_random_start_with_fixed_restart():
+    track = models.load_track("racetrack-2")
+    d = racetrack(track, start="random", restart="fixed")
+    st = d.states
+    start = st.index(track.start_cells[0], (0, 0))
+    assert np.count_nonzero(d.mdp.initial) > 100  # the first lap starts anywhere
+    np.testing.assert_allclose(np.asarray(d.mdp.T.sum(axis=1)).ravel(), 1.0)
+    finishing = np.flatnonzero(d.dynamics.finish > 0)
+    restart_mass = d.mdp.T[finishing].tocsc()[:, start].toarray().ravel()
+    np.testing.assert_allclose(restart_mass - d.dynamics.finish[finishing], 0.0, atol=1e-12)  # all at the start line
+    assert d.mdp.T.nnz < racetrack(track, start="random").mdp.T.nnz / 3
+    pi = learning.plan(d.mdp, d.weights)
+    exact = race_metrics(d, pi, 50)
+    mc = monte_carlo_race_metrics(d, pi, 50, trials=2000, seed=1)
+    assert abs(mc.reward_per_step - exact.reward_per_step) < 4 * mc.reward_per_step_se + 1e-9
+    with pytest.raises(ValueError, match="restart"):
+        build_racetrack_mdp(d.dynamics, d.mdp.initial, restart=np.ones(3))
+
+
 def test_builder_takes_estimated_dynamics(small):
     # A model given as event-split matrices (as issue 6 estimates them) gets the same features.
     dyn = small.dynamics

@@ -317,14 +317,19 @@ def racetrack_features(dynamics: RacetrackDynamics) -> sp.csr_matrix:
     return sp.csr_matrix(np.stack([on, off, np.asarray(dynamics.finish, dtype=float)], axis=1))
 
 
-def build_racetrack_mdp(dynamics: RacetrackDynamics, initial: np.ndarray, gamma: float = 0.99) -> MDP:
-    """The MDP ``T = on_road + off_road + finish alpha^T`` (finishing restarts the race from
-    the start distribution ``initial``) with the racetrack features; for the analytic model
-    and for models estimated from the physics alike."""
+def build_racetrack_mdp(
+    dynamics: RacetrackDynamics, initial: np.ndarray, gamma: float = 0.99, *, restart: np.ndarray | None = None
+) -> MDP:
+    """The MDP ``T = on_road + off_road + finish rho^T`` (finishing restarts the race from
+    ``restart`` = rho, by default the start distribution ``initial``) with the racetrack
+    features; for the analytic model and for models estimated from the physics alike."""
     initial = np.asarray(initial, dtype=float)
+    rho = initial if restart is None else np.asarray(restart, dtype=float)
+    if rho.shape != initial.shape or np.any(rho < 0) or abs(rho.sum() - 1.0) > 1e-9:
+        raise ValueError(f"restart must be a distribution over the {initial.size} states")
     finish = np.asarray(dynamics.finish, dtype=float)
-    restart = sp.csr_matrix(finish[:, None]) @ sp.csr_matrix(initial[None, :])
-    T = (dynamics.on_road + dynamics.off_road + restart).tocsr()
+    restart_rows = sp.csr_matrix(finish[:, None]) @ sp.csr_matrix(rho[None, :])
+    T = (dynamics.on_road + dynamics.off_road + restart_rows).tocsr()
     return MDP(T, racetrack_features(dynamics), initial, gamma, n_actions=N_ACTIONS)
 
 
@@ -354,15 +359,24 @@ class RacetrackDomain(NamedTuple):
     states: RacetrackStates
     track: TrackLike
     dynamics: RacetrackDynamics
+    restart: np.ndarray | None = None  # where a finish restarts the race (None: mdp.initial)
 
 
-def racetrack(track: TrackLike, *, gamma: float = 0.99, start: str = "fixed") -> RacetrackDomain:
+def racetrack(
+    track: TrackLike, *, gamma: float = 0.99, start: str = "fixed", restart: str | None = None
+) -> RacetrackDomain:
     """The racetrack MDP of section 7.4 on ``track`` (e.g. ``models.load_track("racetrack-1")``).
 
     Racetrack-1 starts from its fixed start cell (``start="fixed"``), racetrack-2 from a
-    random road cell (``start="random"``), as in section 7.5.
+    random road cell (``start="random"``), as in section 7.5. ``restart`` ("fixed" or
+    "random", default: as ``start``) is where the race restarts after a finish: with
+    ``start="random", restart="fixed"`` the first lap starts anywhere and later laps at the
+    start line, which keeps each finishing row of T to the start cells instead of spreading
+    it over every road cell (what the local MDPs of soft local homomorphism need, section 6).
     """
     states = RacetrackStates(track)
     dynamics = dynamics_from_outcomes(racetrack_outcomes(states), states.n_states)
-    mdp = build_racetrack_mdp(dynamics, start_distribution(states, start), gamma)
-    return RacetrackDomain(mdp, TRUE_WEIGHTS.copy(), states.coordinates, states, track, dynamics)
+    alpha = start_distribution(states, start)
+    rho = None if restart is None or restart == start else start_distribution(states, restart)
+    mdp = build_racetrack_mdp(dynamics, alpha, gamma, restart=rho)
+    return RacetrackDomain(mdp, TRUE_WEIGHTS.copy(), states.coordinates, states, track, dynamics, rho)

@@ -1,7 +1,7 @@
 """The racetrack's figures of merit (section 7.5, Figs. 5 and 7), exactly and by Monte Carlo trials.
 
 Over a trial of ``horizon`` steps from the start distribution (the race restarts after each
-finish, as in the MDP of :mod:`learning.domains.racetrack`):
+finish from ``domain.restart``, as in the MDP of :mod:`learning.domains.racetrack`):
 
 * ``reward_per_step``: total reward / horizon;
 * ``offroads_per_step``: number of off-road steps / horizon;
@@ -127,7 +127,8 @@ def monte_carlo_race_metrics(
         if off.any():
             nxt[off] = _sample_in_rows(dyn.off_road, rows[off], rng)
         if fin.any():
-            nxt[fin] = rng.choice(mdp.n_states, size=int(fin.sum()), p=mdp.initial)
+            rho = mdp.initial if domain.restart is None else domain.restart
+            nxt[fin] = rng.choice(mdp.n_states, size=int(fin.sum()), p=rho)
         states = nxt
     r, o = reward / horizon, offroads / horizon
 
