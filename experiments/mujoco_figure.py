@@ -5,7 +5,7 @@ For each seed: the expert (the optimal policy of the estimated model under (5, 0
 driven in MuJoCo for ``max_trajectories`` demonstration episodes, each cut to the paper's
 20 decision steps on racetrack 1 (section 7.5); for n = 1..N the four learners of Fig. 7
 (Monte Carlo MMP, bootstrapped MMP, Monte Carlo LPAL, bootstrapped LPAL) learn from the
-first n on the estimated model, and each greedy table policy is driven in MuJoCo for
+first n on the estimated model, and each table policy is driven in MuJoCo (sampled: LPAL's are stochastic, Eq. 12) for
 ``episodes`` seeded episodes (the same seeds for every method). Measured per run: reward
 per step (total reward / steps), steps to the finish (a truncated episode counts
 ``max_steps``), wall contacts per step, finish rate, and the model's predicted values.
@@ -74,7 +74,7 @@ def _group(args) -> list[dict]:
     """All methods for one (seed, n): learn, then race each policy in MuJoCo."""
     import abstraction
     import sim
-    from abstraction.evaluation import greedy, predict_episode
+    from abstraction.evaluation import predict_episode
     from experiments.race_methods import Context, method
 
     track, samples, seed, n, n_max, episodes, keys = args
@@ -88,8 +88,12 @@ def _group(args) -> list[dict]:
         t0 = time.process_time()
         policy, _ = method(name).run(mdp, demos, ctx)
         seconds = time.process_time() - t0
-        trajs = sim.drive(env, abstraction.TablePolicy(policy, disc), episodes=episodes, seed=10_000 * (seed + 1) + 100 * n)
-        pred = predict_episode(report.domain, greedy(policy), horizon=MAX_STEPS)
+        run_seed = 10_000 * (seed + 1) + 100 * n
+        # LPAL's policy is stochastic by construction (Eq. 12): drive it as learned, by sampling
+        # (MMP's deterministic tables sample to their single action), and predict that policy.
+        table = abstraction.TablePolicy(policy, disc, mode="sample", seed=run_seed)
+        trajs = sim.drive(env, table, episodes=episodes, seed=run_seed)
+        pred = predict_episode(report.domain, policy, horizon=MAX_STEPS)
         rows.append(dict(track=track, method=key, label=label, seed=seed, n_trajectories=n, learn_cpu_seconds=seconds,
                          **_measure(trajs), predicted_reward_per_step=pred.reward_per_step,
                          predicted_finish_rate=pred.finish_rate))
@@ -194,7 +198,8 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
         "paper's off-roads, and the expert itself touches walls on some steps.",
         "* Evaluation is in MuJoCo, per episode (start at rest in the start cell, end at the finish or after "
         f"{MAX_STEPS} steps), not the paper's 1000 trials of 30 steps with restarts in the discrete model; reward "
-        "per step is total reward over steps, so a finishing episode scores (5 (T - 1) + 200) / T.",
+        "per step is total reward over steps, so a finishing episode scores (5 (T - 1) + 200) / T. Learned tables "
+        "are sampled, so LPAL's stochastic policies (Eq. 12) run as learned.",
         "* The paper's \"off-roads per step\" is our wall contacts per step (sim's reward-0 event).",
         "* MMP runs with a constant normalised step of 1000 (`experiments.race_methods.MMP_OPTIONS`): with the "
         "learners' default step (10 / sqrt(t)) the subgradient cannot reach the weight scale at which the margin "
@@ -223,9 +228,14 @@ def _findings(summary: dict, expert: dict) -> list[str]:
                    ": bootstrapped " + ", ".join(f"{ratio('bootstrapped_mmp', n):.2f}" for n in ns) +
                    "; Monte Carlo " + ", ".join(f"{ratio('monte_carlo_mmp', n):.2f}" for n in ns) + ".")
     if ("bootstrapped_lpal", 1) in summary:
-        walls = summary[("bootstrapped_lpal", 1)]["wall_contacts_per_step"][0]
+        s1 = summary[("bootstrapped_lpal", 1)]
+        walls, finish = s1["wall_contacts_per_step"][0], s1["finish_rate"][0]
+        how = ("it hits walls far more than the expert, as the paper's LPAL maximises the off-road feature"
+               if walls > 2 * expert["wall_contacts_per_step"] else
+               "it rarely finishes: its bounds v^E_i (Eq. 19) are each the best count of one feature alone, so no "
+               "policy comes near all three and the LP trades the finish for on-road steps")
         out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio('bootstrapped_lpal', 1):.2f} of the expert at "
-                   f"n = 1, {walls:.2f} wall contacts per step): it maximises the off-road feature too.")
+                   f"n = 1, {walls:.2f} wall contacts per step, finish rate {finish:.2f}): {how}.")
     if ("monte_carlo_lpal", 1) in summary:
         out.append(f"* Monte Carlo LPAL does not fail here ({ratio('monte_carlo_lpal', 1):.2f} at n = 1): the "
                    "paper's LPAL failure does not carry over. Not isolated; one candidate: the MuJoCo expert touches "

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-
 from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
