@@ -30,6 +30,17 @@ from learning.domains.racetrack import RacetrackDomain, racetrack
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH, PAPER_TRIALS, monte_carlo_race_metrics, race_metrics
 
 TRACKS = {"racetrack-1": "fixed", "racetrack-2": "random"}  # start of each track (section 7.5)
+# Where a finish restarts the race. Racetrack 2 starts each trial anywhere (section 7.5) but
+# later laps start at its start line: restarting anywhere would give every finishing (s, a)
+# ~200 successors, and soft local homomorphism's one-step local MDPs would become ~200-state
+# LPs (Eq. 24) that do not fit in memory. The paper does not say where a lap restarts.
+RESTART = {"racetrack-2": "fixed"}
+# The analytically bootstrapped learners take alpha from the demonstrations' first states
+# (learning.mdp.with_initial): on racetrack 2's random start, the model's alpha puts almost
+# all occupancy on states one demonstration never saw, and Eqs. 17/19 then barely constrain
+# the learner. On racetrack 1 (fixed start) both are the same distribution. The model-alpha
+# variants run with ``apprentice reproduce fig7 --diagnose``.
+BOOTSTRAP_INITIAL = "demonstrations"
 # The smoke runs (``--quick``) use the 8-cell test track: same pipeline, seconds instead of minutes.
 QUICK_TRACK = "tiny"
 START = {**TRACKS, QUICK_TRACK: "fixed"}
@@ -108,10 +119,10 @@ MMP_OPTIONS_NOTE = (
 )
 
 
-def _learner(fn_name: str, key: str | None = None):
+def _learner(fn_name: str, key: str | None = None, **extra):
     def run(d, demos, expert, cache):
         fn = getattr(learning, fn_name)
-        result, seconds = _timed(fn, d.mdp, demos, **(MMP_OPTIONS.get(key, {}) if key else {}))
+        result, seconds = _timed(fn, d.mdp, demos, **(MMP_OPTIONS.get(key, {}) if key else {}), **extra)
         return result.policy, seconds
     return run
 
@@ -125,27 +136,17 @@ FIG5 = (
 )
 FIG7 = (
     Method("monte_carlo_mmp", "Monte Carlo MMP", _learner("mmp", "monte_carlo_mmp")),
-    Method("bootstrapped_mmp", "analytically bootstrapped MMP", _learner("bootstrapped_mmp", "bootstrapped_mmp")),
+    Method("bootstrapped_mmp", "analytically bootstrapped MMP",
+           _learner("bootstrapped_mmp", "bootstrapped_mmp", initial=BOOTSTRAP_INITIAL)),
     Method("monte_carlo_lpal", "Monte Carlo LPAL", _learner("lpal")),
-    Method("bootstrapped_lpal", "analytically bootstrapped LPAL", _learner("bootstrapped_lpal")),
+    Method("bootstrapped_lpal", "analytically bootstrapped LPAL",
+           _learner("bootstrapped_lpal", initial=BOOTSTRAP_INITIAL)),
 )
-
-
-def _bootstrapped_mmp_demo_start(d, demos, expert, cache):
-    """Diagnostic: bootstrapped MMP on the same model but with alpha = the demonstrations' start
-    states. With racetrack-2's random start, the demonstrated states carry little of the
-    occupancy from alpha, so Eq. 17 barely constrains w; this variant tests that explanation."""
-    alpha = np.zeros(d.mdp.n_states)
-    for traj in demos:
-        alpha[traj[0][0]] += 1.0 / len(demos)
-    mdp = learning.MDP(d.mdp.T, d.mdp.F, alpha, d.mdp.gamma)
-    result, seconds = _timed(learning.bootstrapped_mmp, mdp, demos, **MMP_OPTIONS["bootstrapped_mmp"])
-    return result.policy, seconds
-
-
 DIAGNOSTIC = (
-    Method("bootstrapped_mmp_demo_start", "bootstrapped MMP, alpha = demonstration starts (diagnostic)",
-           _bootstrapped_mmp_demo_start),
+    Method("bootstrapped_mmp_model_start", "bootstrapped MMP, alpha = the model's (diagnostic)",
+           _learner("bootstrapped_mmp", "bootstrapped_mmp")),
+    Method("bootstrapped_lpal_model_start", "bootstrapped LPAL, alpha = the model's (diagnostic)",
+           _learner("bootstrapped_lpal")),
 )
 FIGURES = {"fig5": FIG5, "fig7": FIG7, "fig7-diagnostic": DIAGNOSTIC}
 
@@ -168,7 +169,7 @@ _DOMAINS: dict[str, tuple[RacetrackDomain, np.ndarray]] = {}
 def domain_and_expert(track: str) -> tuple[RacetrackDomain, np.ndarray]:
     """The track's domain and its expert policy, built once per process."""
     if track not in _DOMAINS:
-        d = racetrack(models.load_track(track), start=START[track])
+        d = racetrack(models.load_track(track), start=START[track], restart=RESTART.get(track))
         _DOMAINS[track] = (d, learning.plan(d.mdp, d.weights))
     return _DOMAINS[track]
 
@@ -224,7 +225,8 @@ def paper_seconds(method: str, track: str) -> float | None:
 
 def _cache_file(cache_dir: Path, group) -> Path:
     figure, track, seed, n, n_max = group
-    options = json.dumps(MMP_OPTIONS, sort_keys=True) if figure.startswith("fig7") else ""
+    options = json.dumps([MMP_OPTIONS, BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [], sort_keys=True)
+    options += json.dumps(RESTART, sort_keys=True)
     tag = hashlib.sha1(options.encode()).hexdigest()[:8]
     return cache_dir / figure / f"{track}-seed{seed}-n{n}-of{n_max}-{tag}.json"
 

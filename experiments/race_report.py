@@ -34,11 +34,18 @@ DIFFERENCES = """\
   Bootstrapped LPAL compares with v^E_i, the best count of *each* feature separately among the
   policies that agree with the demonstration (Eqs. 19-20), including the most off-road steps one
   can make, so its LP trades finishes for off-roads: the paper's explanation of LPAL's failure.
-- **Bootstrapped MMP with a random start.** On racetrack-2 the start distribution spreads over ~200
-  cells and the demonstrated states carry little of the occupancy from it, so the constraint of
-  Eq. 18 changes the value of Eq. 17 very little and degenerate rewards (standing still on the
-  road) reach a similar loss. The `--diagnose` line (alpha = the demonstrations' start states in the
-  learner's model) tests this explanation.
+- **Where a lap restarts on racetrack 2.** Trials start from a random road cell (section 7.5), and
+  after a finish the next lap starts at the start line (`racetrack(..., restart="fixed")`). The paper
+  does not say; restarting anywhere would give each finishing pair ~200 successors, and the one-step
+  local MDPs of soft local homomorphism (Eq. 24) would become LPs too large for memory.
+- **Bootstrapped learners take alpha from the demonstrations.** Eqs. 17 and 19 compare values from
+  the start distribution alpha. On racetrack 2, alpha spreads over ~200 cells and the states one
+  demonstration visits carry little of the occupancy from it, so the constraint of Eq. 18 barely
+  moves those values and degenerate rewards (standing still on the road) reach a similar loss. Our
+  bootstrapped MMP and LPAL use alpha_hat, the demonstrations' first states (an unbiased sample of
+  alpha, the one Eq. 13's Monte Carlo counts average over; `learning.mdp.with_initial`). On racetrack
+  1 (fixed start) alpha_hat = alpha. `--diagnose` adds both learners with the model's alpha, as the
+  equations are written.
 - **MMP step sizes.** The paper gives none; see the setup line for ours and how they were chosen.
 - **Generaliser caches.** `learning.generalize` keeps Eq. 24 errors and local models per process,
   so a worker's later runs reuse the LPs of its earlier ones: the soft local homomorphism's times
@@ -79,7 +86,7 @@ def merit_table(rows: list[dict], figure: str, tracks) -> str:
     for t in tracks:
         ex = summary[(t, "expert")]
         body.append([t, "expert", "-", *(ex[m] for m in METRICS), 1.0, ex["finish_rate"]])
-        for m in FIGURES[figure]:
+        for m in (*FIGURES[figure], *(FIGURES["fig7-diagnostic"] if figure == "fig7" else ())):
             e = summary.get((t, m.key))
             if e is None:
                 continue
@@ -105,7 +112,7 @@ def claims_fig7(rows: list[dict], tracks) -> str:
         if "bootstrapped_mmp" not in ratio:
             continue
         b = ratio["bootstrapped_mmp"]
-        diag = summary.get((t, "bootstrapped_mmp_demo_start"))
+        diag = summary.get((t, "bootstrapped_mmp_model_start"))
         lpal = {k: v for k, v in ratio.items() if "lpal" in k}
         below = all(v < b - 0.1 for v in lpal.values())
         lines.append(
@@ -113,7 +120,7 @@ def claims_fig7(rows: list[dict], tracks) -> str:
             f"({'meets' if b >= 0.9 else 'misses'} >= 0.9); Monte Carlo MMP {ratio.get('monte_carlo_mmp', float('nan')):.3f}; "
             + ", ".join(f"{LABELS[k]} {v:.3f}" for k, v in lpal.items())
             + f" ({'both LPAL variants clearly below' if below else 'LPAL not clearly below'})."
-            + (f" Diagnostic: with alpha = the demonstrations' start states, bootstrapped MMP earns "
+            + (f" Diagnostic: with the model's alpha (Eq. 17 as written), bootstrapped MMP earns "
                f"{float(diag['reward_per_step'][0][0]) / ex:.3f}." if diag is not None else "")
         )
     return "\n".join(lines) + "\n"

@@ -43,12 +43,13 @@ def test_reproduce_resumes_from_finished_groups(tmp_path, capsys):
     assert [r["seconds"] for r in again] == [r["seconds"] for r in first]  # reused, not re-timed
 
 
-def test_fig5_skips_a_track_whose_homomorphism_lps_do_not_fit(capsys):
+def test_fig5_skips_a_track_whose_homomorphism_lps_do_not_fit(capsys, monkeypatch):
     from experiments import race_figures as rf
 
-    # racetrack-2 restarts at ~200 random cells after a finish: ~200 successors, dense Eq. 24 LPs
-    assert rf.homomorphism_memory("racetrack-2") > rf.HOMOMORPHISM_MEMORY_LIMIT
-    assert rf.homomorphism_memory("racetrack-1") < rf.HOMOMORPHISM_MEMORY_LIMIT
+    # with laps restarting at the start line, racetrack-2's finishing pairs have few successors
+    assert rf.homomorphism_memory("racetrack-2") < 2**20
+    assert rf.homomorphism_memory("racetrack-1") < 2**20
+    monkeypatch.setattr(rf, "HOMOMORPHISM_MEMORY_LIMIT", 1.0)
     assert main(["reproduce", "fig5", "--tracks", "racetrack-2", "--seeds", "1", "--max-trajectories", "1"]) == 2
     err = capsys.readouterr().err
     assert "skipping racetrack-2" in err and "no track left" in err

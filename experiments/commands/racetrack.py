@@ -41,7 +41,8 @@ def register_reproduce(reproduce_subparsers) -> None:
                        help="recompute every group (by default finished groups are kept in OUT/.racetrack-runs/)")
         if figure == "fig7":
             p.add_argument("--diagnose", action="store_true",
-                           help="also run bootstrapped MMP with alpha = the demonstrations' start states (n = 1)")
+                           help="also run the bootstrapped learners with the model's alpha (the paper's Eqs. 17/19 "
+                                "as written; the figure's use the demonstrations' starts)")
         p.set_defaults(func=_reproduce, figure=figure)
 
 
@@ -98,7 +99,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     print(file=sys.stderr)
     if getattr(args, "diagnose", False):
         rows += [r for r in rf.run_figure("fig7-diagnostic", seeds=seeds, max_trajectories=n_max, tracks=tracks,
-                                          jobs=jobs, progress=progress, cache_dir=cache, only_n=(1,))
+                                          jobs=jobs, progress=progress, cache_dir=cache)
                  if r["method"] != "expert"]
         print(file=sys.stderr)
     command = f"apprentice reproduce {args.figure}" + (" --quick" if args.quick else
@@ -106,7 +107,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     command += " --diagnose" * bool(getattr(args, "diagnose", False))
     command += f" --jobs {jobs}" + ("" if args.tracks is None else " --tracks " + " ".join(tracks))
     line = stamp(command)
-    per_track = "; ".join(f"{t}: demonstrations of {rf.DEMO_LENGTH[t]} steps from a {rf.START[t]} start, "
+    per_track = "; ".join(f"{t}: demonstrations of {rf.DEMO_LENGTH[t]} steps from a {rf.START[t]} start"
+                          + (f" (a finish restarts at a {rf.RESTART[t]} start)" if t in rf.RESTART else "") + ", "
                           f"{rf.TRIALS[t][0]} trials of {rf.TRIALS[t][1]} steps" for t in tracks)
     setup = (f"Setup: {seeds} seed(s); n = 1..{n_max} expert trajectories; {per_track}; "
              f"this invocation took {time.perf_counter() - t0:.0f} s with {jobs} process(es) (load average "
