@@ -86,7 +86,7 @@ def _group(args) -> list[dict]:
         if key not in keys:
             continue
         t0 = time.process_time()
-        policy, _ = method(name).run(mdp, demos, ctx)
+        policy, weights = method(name).run(mdp, demos, ctx)
         seconds = time.process_time() - t0
         run_seed = 10_000 * (seed + 1) + 100 * n
         # LPAL's policy is stochastic by construction (Eq. 12): drive it as learned, by sampling
@@ -96,7 +96,8 @@ def _group(args) -> list[dict]:
         pred = predict_episode(report.domain, policy, horizon=MAX_STEPS)
         rows.append(dict(track=track, method=key, label=label, seed=seed, n_trajectories=n, learn_cpu_seconds=seconds,
                          **_measure(trajs), predicted_reward_per_step=pred.reward_per_step,
-                         predicted_finish_rate=pred.finish_rate))
+                         predicted_finish_rate=pred.finish_rate,
+                         weights="" if weights is None else " ".join(f"{x:.4g}" for x in weights)))
     return rows
 
 
@@ -109,11 +110,12 @@ def _expert_row(track: str, samples: int, episodes: int) -> dict:
     trajs = sim.drive(env, abstraction.TablePolicy(expert, disc), episodes=episodes, seed=10_000)
     pred = predict_episode(report.domain, expert, horizon=MAX_STEPS)
     return dict(track=track, method="expert", label="expert", seed="", n_trajectories="", learn_cpu_seconds="",
-                **_measure(trajs), predicted_reward_per_step=pred.reward_per_step, predicted_finish_rate=pred.finish_rate)
+                **_measure(trajs), predicted_reward_per_step=pred.reward_per_step, predicted_finish_rate=pred.finish_rate,
+                weights="")
 
 
 FIELDS = ["track", "method", "label", "seed", "n_trajectories", "learn_cpu_seconds", *METRICS,
-          "predicted_reward_per_step", "predicted_finish_rate"]
+          "predicted_reward_per_step", "predicted_finish_rate", "weights"]
 
 
 def to_csv(rows: list[dict], header: str) -> str:
@@ -209,12 +211,12 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
         "finish feature is never demonstrated (`apprentice race` demonstrates whole episodes instead).",
         "",
         "## Findings", "",
-        *_findings(summary, expert),
+        *_findings(summary, expert, rows),
         "",
     ])
 
 
-def _findings(summary: dict, expert: dict) -> list[str]:
+def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
     """Data-driven remarks on the table (which claims of section 7.6 carry over to MuJoCo)."""
     def ratio(key: str, n: int) -> float:
         return summary[(key, n)]["reward_per_step"][0] / expert["reward_per_step"] if (key, n) in summary else float("nan")
@@ -242,8 +244,25 @@ def _findings(summary: dict, expert: dict) -> list[str]:
                    "walls on ~13% of its steps, so the demonstrated off-road count is high and beating it on every "
                    "feature does not require hitting walls.")
     out.append("* Neither MMP variant improves monotonically with n, and the two are within a seed's spread of each "
-               "other. Not isolated; candidates: the 20-step demonstrations never show the finish, and both run the "
-               "same constant-step subgradient (the best of 20 iterates), a coarse search of the weights.")
+               "other.")
+    from experiments.race_methods import MMP_OPTIONS
+
+    for key, label in (("bootstrapped_mmp", "bootstrapped MMP"), ("monte_carlo_mmp", "Monte Carlo MMP")):
+        runs = [r for r in rows if r["method"] == key]
+        stuck = [r for r in runs if r["weights"] and not any(float(x) for x in r["weights"].split())]
+        if runs:
+            fails = [r for r in runs if r["finish_rate"] < 0.5]
+            both = sum(1 for r in fails if r in stuck)
+            if not both:
+                out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
+                           "none of them returned w = 0.")
+                continue
+            out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
+                       f"{both} of them returned w = 0, the subgradient's start: none of its "
+                       f"{MMP_OPTIONS['iterations']} constant steps of {MMP_OPTIONS['step']:g} found a lower loss "
+                       f"(Eq. {'17' if key.startswith('boot') else '8'}) than w = 0, and the greedy policy of w = 0 "
+                       "stands still. That is the fixed step size of the subgradient method failing, not the loss "
+                       "preferring w = 0 (learning.mmp's schedule='polyak' finds lower losses on the runs we checked).")
     return out
 
 

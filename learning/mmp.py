@@ -35,13 +35,14 @@ def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0) -> np.ndarray:
 
 
 def _step_size(schedule: str, step: float, t: int) -> float:
+    """The step length of iteration t (1-based) for the schedules that do not look at the loss."""
     if schedule == "sqrt":
         return step / np.sqrt(t)
     if schedule == "harmonic":
         return step / t
     if schedule == "constant":
         return step
-    raise ValueError(f"unknown step-size schedule {schedule!r} (use 'sqrt', 'harmonic' or 'constant')")
+    raise ValueError(f"unknown step-size schedule {schedule!r} (use 'polyak', 'sqrt', 'harmonic' or 'constant')")
 
 
 def _subgradient_descent(
@@ -91,8 +92,14 @@ def _subgradient_descent(
         norm = float(np.linalg.norm(g))
         if norm == 0.0:
             break
-        eta = _step_size(schedule, step, t)
-        w = w - eta * (g / norm if normalize else g)
+        if schedule == "polyak":
+            # Polyak's step towards the loss's lower bound 0: length loss / |g| along -g / |g|,
+            # so the step follows the scale of the weights the loss needs (no step constant);
+            # ``step`` scales it (1 = the full Polyak step).
+            w = w - step * (loss / norm) * (g / norm)
+        else:
+            eta = _step_size(schedule, step, t)
+            w = w - eta * (g / norm if normalize else g)
     return best_w, history, t, {"best_loss": best_loss, "plans": plans}
 
 
@@ -119,7 +126,9 @@ def mmp(
     """Monte Carlo MMP (Eqs. 8-10): the expert's counts are the Eq. 13 estimate v_hat.
 
     Options: slack power ``q`` in {1, 2}; regulariser ``lam``; step size ``step`` with
-    ``schedule`` 'sqrt' (step/sqrt(t)), 'harmonic' (step/t) or 'constant'; ``normalize``
+    ``schedule`` 'sqrt' (step/sqrt(t)), 'harmonic' (step/t), 'constant', or 'polyak' (length
+    step * loss / |g|: invariant to the scale of the features, no step constant to tune; it
+    can keep growing w where the loss only vanishes at infinity); ``normalize``
     divides the subgradient by its norm; ``iterations`` caps the loop; ``unvisited_cost`` is
     the deviation cost l on states the expert never visited (0 by default, see
     ``deviation_cost``). Returns the optimal policy for the best weights found.

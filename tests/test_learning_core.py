@@ -267,6 +267,25 @@ def test_learners_can_take_the_demonstrations_start_distribution():
     assert average_reward(d.mdp, boot.policy, d.weights, 50) / e > 0.9
 
 
+def test_polyak_schedule_is_invariant_to_the_feature_scale():
+    # The loss of Eq. 17 is unchanged by (F, w) -> (c F, w / c); the Polyak step (loss / |g|)
+    # follows that scale, so the learned weights scale by 1 / c and the policy is the same.
+    d, pE, demos = expert_demos(8, 4, 0)
+    base = bootstrapped_mmp(d.mdp, demos, schedule="polyak")
+    small = bootstrapped_mmp(_scaled(d.mdp, 1e-3), demos, schedule="polyak")
+    np.testing.assert_allclose(small.weights, 1e3 * base.weights, rtol=1e-6)
+    np.testing.assert_array_equal(small.policy, base.policy)
+    e = average_reward(d.mdp, pE, d.weights, 50)
+    assert average_reward(d.mdp, base.policy, d.weights, 50) / e >= 0.95
+    # a fixed step is not scale-free: its weights stay within the radius its steps can reach
+    fixed = bootstrapped_mmp(_scaled(d.mdp, 1e-3), demos)
+    assert np.linalg.norm(fixed.weights) < 10 * 2 * np.sqrt(50) < np.linalg.norm(small.weights)
+
+
+def _scaled(mdp, c):
+    return MDP(mdp.T, mdp.F * c, mdp.initial, mdp.gamma, n_actions=mdp.n_actions)
+
+
 def test_hoeffding_bound_and_inverse_agree():
     kw = dict(gamma=0.9, f_min=0.0, f_max=1.0)
     m = trajectories_needed(50, 0.5, 0.05, **kw)
