@@ -46,47 +46,77 @@ def _master(Phi: np.ndarray, vE: np.ndarray) -> tuple[np.ndarray, float, np.ndar
     price of the convexity row, so that the dual bound is max_pi w . Phi(pi) - w . vE.
     """
     m, k = Phi.shape
+    # In margins D = Phi - vE (v <= D lam), with round-off dust cleared: entries of 1e-20 next
+    # to 100 make HiGHS's simplex report an unknown status.
+    D = Phi - vE
+    D[np.abs(D) < 1e-12 * max(1.0, float(np.abs(D).max()))] = 0.0
     c = np.zeros(m + 1)
     c[-1] = -1.0
-    A_ub = np.hstack([-Phi.T, np.ones((k, 1))])
+    A_ub = np.hstack([-D.T, np.ones((k, 1))])
     A_eq = np.zeros((1, m + 1))
     A_eq[0, :m] = 1.0
     bounds = [(0, None)] * m + [(None, None)]
-    res = linprog(c, A_ub=A_ub, b_ub=-vE, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs")
-    if res.status != 0:
+    for method in ("highs", "highs-ipm"):
+        res = linprog(c, A_ub=A_ub, b_ub=np.zeros(k), A_eq=A_eq, b_eq=[1.0], bounds=bounds, method=method)
+        if res.status == 0:
+            break
+    else:
         from .lpal import SolverError
 
         raise SolverError(f"LPAL master LP failed: HiGHS status {res.status} ({res.message})")
     w = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0)
     w = w / w.sum() if w.sum() > 0 else np.full(k, 1.0 / k)
-    return res.x[:m], float(res.x[-1]), w, -float(res.eqlin.marginals[0])
+    # the convexity row's price in the unshifted master: max_j w . Phi_j at the optimum
+    return res.x[:m], float(res.x[-1]), w, -float(res.eqlin.marginals[0]) + float(w @ vE)
 
 
-def max_margin_columns(mdp: MDP, expert_features: np.ndarray, *, tol: float = 1e-9,
-                       max_iter: int = 500) -> ColumnGenerationResult:
+def max_margin_columns(mdp: MDP, expert_features: np.ndarray, *, tol: float = 1e-9, max_iter: int = 500,
+                       smoothing: float = 0.5) -> ColumnGenerationResult:
     """Eqs. 11 / 20 by column generation: the same optimum as the full LP (to ``tol``
-    relative to the feature scale), mu as a mixture of a few deterministic policies."""
+    relative to the feature scale), mu as a mixture of a few deterministic policies.
+
+    Pricing uses Wentges' dual smoothing: the prices are ``smoothing`` times the best dual
+    point so far (the w with the lowest upper bound max_pi w . Phi(pi) - w . v^E) plus the
+    rest of the master's prices, which stops the prices from oscillating between vertices
+    when k is large; when a smoothed price finds no improving column, the master's own
+    prices are tried, and the loop stops when they find none either or the bounds meet.
+    """
     vE = np.asarray(expert_features, dtype=float)
     k = mdp.n_features
     plans: list[Plan] = []
     Phi = np.zeros((0, k))
     # One column per feature (reward = f_i) makes the first master informative in every
-    # direction; later columns come from the master's prices.
+    # direction; later columns come from the prices.
     warm: Plan | None = None
     for i in range(k):
         warm = solve(mdp, np.eye(k)[i], init=warm)
         plans.append(warm)
         Phi = np.vstack([Phi, warm.feature_expectations(mdp)])
     scale = max(1.0, float(np.abs(Phi).max()), float(np.abs(vE).max()))
-    for it in range(1, max_iter + 1):
-        lam, v, w, z = _master(Phi, vE)
-        candidate = solve(mdp, w, init=warm)
-        phi = candidate.feature_expectations(mdp)
-        gap = float(w @ phi) - z
+    center, upper = None, np.inf
+    plans_run = k
+
+    def price(w: np.ndarray, init: Plan | None) -> tuple[Plan, np.ndarray]:
+        nonlocal center, upper, plans_run
+        plan = solve(mdp, w, init=init)
+        plans_run += 1
+        phi = plan.feature_expectations(mdp)
+        bound = float(w @ (phi - vE))  # Lagrangian upper bound on the LP optimum at prices w
+        if bound < upper:
+            upper, center = bound, w
+        return plan, phi
+
+    for _ in range(max_iter):
+        lam, v, w_master, z = _master(Phi, vE)
+        w = w_master if center is None else smoothing * center + (1.0 - smoothing) * w_master
+        candidate, phi = price(w, warm)
+        if upper - v > tol * scale and float(w_master @ phi) - z <= tol * scale and center is not w_master:
+            candidate, phi = price(w_master, candidate)  # mis-priced: the master's own prices
+        gap = min(upper - v, float(w_master @ phi) - z)
         if gap <= tol * scale:
             active = np.flatnonzero(lam > 1e-12)
             mu = sum(lam[j] * plans[j].occupancy(mdp) for j in active)
-            return ColumnGenerationResult(np.asarray(mu), v, k + it, max(gap, 0.0), int(active.size))
+            return ColumnGenerationResult(np.asarray(mu), v, plans_run, max(gap, 0.0), int(active.size))
         plans.append(candidate)
         Phi = np.vstack([Phi, phi])
         warm = candidate

@@ -45,9 +45,14 @@ def policy_from_occupancy(mu: np.ndarray) -> np.ndarray:
 
 
 SOLVERS = ("auto", "columns", "highs-ipm")
-# Column generation needs at least k plans; beyond this many features the full LP is faster
-# (measured: docs/benchmarks.md, "LPAL solvers").
-COLUMNS_MAX_FEATURES = 16
+
+
+def _prefer_columns(n_states: int, n_features: int) -> bool:
+    """The ``"auto"`` choice. Column generation runs about k plans, the full LP's cost grows
+    with S*A: measured (python -m experiments.bench --only learners, "LPAL solvers"), columns
+    win at every size with k <= 4 and from 1024 states with k <= 16; the LP wins on 16x16
+    grids with 16 or more regions and everywhere with k >= 64."""
+    return n_features <= 4 or (n_features <= 16 and n_states >= 1024)
 
 
 def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str = "auto") -> tuple[np.ndarray, float]:
@@ -55,8 +60,9 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
 
     Returns (mu (S, A), nu). ``solver``: ``"columns"`` (column generation over
     deterministic policies, :mod:`learning.column_generation`), ``"highs-ipm"`` (the whole
-    sparse LP in HiGHS), or ``"auto"`` (columns for at most ``COLUMNS_MAX_FEATURES``
-    features). Both reach the same optimum; they may return different optimal occupancies
+    sparse LP in HiGHS), or ``"auto"`` (the faster of the two for the problem's size, see
+    ``_prefer_columns``; if HiGHS fails on the whole LP, column generation is tried before
+    giving up). Both reach the same optimum; they may return different optimal occupancies
     when the optimum is not unique.
     """
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
@@ -67,11 +73,23 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
         raise ValueError("expert_features contain NaN or infinite values")
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    if solver == "columns" or (solver == "auto" and k <= COLUMNS_MAX_FEATURES):
-        from .column_generation import max_margin_columns
+    from .column_generation import max_margin_columns
 
+    if solver == "columns" or (solver == "auto" and _prefer_columns(S, k)):
         res = max_margin_columns(mdp, vE)
         return res.mu, res.margin
+    try:
+        return _max_margin_lp(mdp, vE)
+    except SolverError:
+        if solver != "auto":
+            raise
+        res = max_margin_columns(mdp, vE)  # e.g. HiGHS's IPM stalls on some 48x48 bootstrapped bounds
+        return res.mu, res.margin
+
+
+def _max_margin_lp(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
+    """Eqs. 11 / 20 as one sparse LP in HiGHS (interior point)."""
+    S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
     n = S * A
     # variables: mu (n) then nu; minimise -nu
     c = np.zeros(n + 1)

@@ -241,6 +241,25 @@ def test_lpal_column_generation_matches_full_lp(seed):
         assert (feature_expectations(mdp, pi) - vE).min() <= nu_cg + 1e-9
 
 
+def test_lpal_auto_falls_back_to_columns_when_highs_fails(monkeypatch):
+    import importlib
+
+    lp = importlib.import_module("learning.lpal")
+    d = gridworld(16, 64, seed=0)  # auto picks the full LP here
+    assert not lp._prefer_columns(d.mdp.n_states, d.mdp.n_features)
+    vE = feature_expectations(d.mdp, plan(d.mdp, d.weights))
+    _, nu_lp = lp.max_margin_occupancy(d.mdp, vE)
+
+    def fail(*args):
+        raise lp.SolverError("LPAL linear program failed: HiGHS status 4")
+
+    monkeypatch.setattr(lp, "_max_margin_lp", fail)
+    _, nu = lp.max_margin_occupancy(d.mdp, vE)
+    assert nu == pytest.approx(nu_lp, abs=1e-7)
+    with pytest.raises(lp.SolverError, match="HiGHS status 4"):
+        lp.max_margin_occupancy(d.mdp, vE, solver="highs-ipm")
+
+
 def test_lpal_solver_is_validated():
     d = gridworld(4, 4, seed=0)
     with pytest.raises(ValueError, match="solver"):

@@ -59,6 +59,30 @@ def _large_run(queue, size: int, regions: int) -> None:
     queue.put((seconds, cpu, frac, peak_mib, res.iterations))
 
 
+def _solver_rows(quick: bool) -> list[list[object]]:
+    """CPU seconds of the LPAL LP (Eqs. 11 / 20) by both exact routes, and which one "auto" takes."""
+    from learning.lpal import _prefer_columns, bootstrapped_feature_bounds, max_margin_occupancy
+
+    cases = [(16, 4), (16, 16)] if quick else [(16, 4), (16, 16), (16, 64), (32, 4), (32, 16), (48, 4), (48, 16)]
+    rows = []
+    for size, regions in cases:
+        d, _, demos = _setup(size, regions, 0)
+        for kind, vE in (("Monte Carlo", learning.monte_carlo_feature_expectations(d.mdp, demos)),
+                         ("bootstrapped", bootstrapped_feature_bounds(d.mdp, demos))):
+            cells, margins = [], []
+            for solver in ("highs-ipm", "columns"):
+                c0 = time.process_time()
+                try:
+                    margins.append(max_margin_occupancy(d.mdp, vE, solver=solver)[1])
+                    cells.append(f"{time.process_time() - c0:.3f}")
+                except Exception as err:  # noqa: BLE001 - the table reports a solver that fails
+                    cells.append(f"failed ({type(err).__name__})")
+            agree = f"{abs(margins[0] - margins[1]):.1e}" if len(margins) == 2 else "-"
+            rows.append([f"{size}x{size}", regions, kind, *cells, agree,
+                         "columns" if _prefer_columns(d.mdp.n_states, regions) else "highs-ipm"])
+    return rows
+
+
 def run(quick: bool = False) -> str:
     load_before = os.getloadavg()[0]
     rows = [(16, 16), (24, 64)] if quick else list(PAPER)
@@ -94,6 +118,16 @@ def run(quick: bool = False) -> str:
         "CPU time (the learners are single-threaded, so it is the wall time of an unloaded machine).",
         "",
         markdown_table(["grid", "regions", "learner", "ours (s)", "cpu (s)", "paper (s)", "paper/ours", "of expert", "target"], table),
+    ]
+    body += [
+        "",
+        "LPAL solvers: CPU seconds of the LP of Eqs. 11 / 20 alone (one reward draw, 10 trajectories), as the "
+        "whole sparse LP in HiGHS's interior point method and by column generation over deterministic policies "
+        "(`learning.column_generation`); |margin difference| is the disagreement of the two optima; 'auto' is "
+        "what `learning.lpal` picks for that size.",
+        "",
+        markdown_table(["grid", "regions", "expert counts", "highs-ipm (s)", "columns (s)", "|margin difference|", "auto"],
+                       _solver_rows(quick)),
     ]
     if not quick:
         ctx = mp.get_context("spawn")
