@@ -13,7 +13,7 @@ from learning import generalize as G
 from learning.domains import gridworld
 from learning.generalize.local_mdp import canonical_form, local_states, local_transitions, signature
 from learning.generalize.nearest import distances_to, nearest_votes
-from learning.generalize.transfer_lp import transfer_error
+from learning.generalize.transfer_lp import transfer_error, transfer_within
 
 
 def _grid_case(size=8, regions=4, n=10, horizon=30, seed=0):
@@ -112,6 +112,26 @@ def _algorithm1_reference(mdp, demos, distance=1, epsilon=0.0):
                 break
         out[s] = votes / votes.sum()
     return out
+
+
+def test_feasibility_form_agrees_with_the_lp_optimum():
+    # transfer_within(u, v, eps) is "optimal e of Eq. 24 <= eps", on real local MDPs of a racetrack
+    import models
+    from learning.domains.racetrack import racetrack
+    from learning.generalize.local_mdp import local_models
+
+    d = racetrack(models.parse_track("#########\n#S.#....#\n#......F#\n#########\n", "small"))
+    local = local_models(d.mdp, 1).models
+    rng = np.random.default_rng(0)
+    checked = zero = 0
+    for _ in range(60):
+        a, b = rng.choice(len(local), 2, replace=False)
+        err = transfer_error(local[a], local[b])
+        for eps in (0.0, err * 0.9, err + 1e-4):
+            assert transfer_within(local[a], local[b], eps) == (err <= eps + 1e-7)
+        checked += 1
+        zero += err <= 1e-7
+    assert checked == 60 and 0 < zero < 60  # both outcomes occur
 
 
 def test_algorithm1_matches_the_per_state_reference():

@@ -11,7 +11,10 @@ Exact shortcuts, none of which changes the result:
 - the first t at which s^t meets a similar demonstrated state is the shortest-path distance
   from s to the set of demonstrated states similar to s's class, and the voters are all the
   similar states at that distance: one multi-source search per distinct similar set
-  (``nearest.nearest_votes``) instead of a growing search per state.
+  (``nearest.nearest_votes``) instead of a growing search per state;
+- only "error <= epsilon?" matters, so a pair is settled by the root self-loop bound or by
+  the feasibility form of Eq. 24 with e fixed to epsilon (``transfer_lp.transfer_within``),
+  not by minimising e.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from ..mdp import MDP, empirical_policy
 from .knn import votes_to_policy
 from .local_mdp import canonical_form, local_models, local_states, local_transitions, signature
 from .nearest import nearest_votes
-from .transfer_lp import transfer_error
+from .transfer_lp import transfer_error, transfer_within
 
 # HiGHS's default primal feasibility tolerance: an LP optimum below it is a zero error.
 LP_TOLERANCE = 1e-7
@@ -45,10 +48,14 @@ def clear_caches(mdp: MDP | None = None) -> None:
 
 
 def _pair_error(key_u: bytes, key_d: bytes, model_u: np.ndarray, model_d: np.ndarray, epsilon: float) -> tuple[float, bool]:
-    """(error or a lower bound above epsilon, whether an LP was solved)."""
+    """(what decides the pair, whether an LP was solved): 0 for equal classes; the root
+    self-loop gap (a lower bound of the error) when it exceeds epsilon; otherwise the
+    feasibility form of Eq. 24 with e = epsilon, which gives ``epsilon`` (the error is at
+    most that) or ``inf`` (it is above). Algorithm 1 only compares the error with epsilon;
+    ``local_similarity`` gives the error itself."""
     if key_u == key_d:
         return 0.0, False
-    digest = hashlib.blake2b(key_u + b"|" + key_d, digest_size=20).digest()
+    digest = hashlib.blake2b(key_u + b"|" + key_d + repr(float(epsilon)).encode(), digest_size=20).digest()
     if digest in _ERRORS:
         return _ERRORS[digest], False
     # Root rows of Eq. 24 with f(s, s') = 1 and s_k = s': the left side is at least
@@ -56,7 +63,8 @@ def _pair_error(key_u: bytes, key_d: bytes, model_u: np.ndarray, model_d: np.nda
     bound = float(np.max(np.diagonal(model_u[:, :1, :1], axis1=1, axis2=2) - np.diagonal(model_d[:, :1, :1], axis1=1, axis2=2)))
     if bound > epsilon + LP_TOLERANCE:
         return bound, False
-    err = transfer_error(model_u, model_d)
+    # HiGHS's feasibility tolerance (1e-7 = LP_TOLERANCE) plays the role of the tolerance on e
+    err = float(epsilon) if transfer_within(model_u, model_d, float(epsilon)) else np.inf
     if len(_ERRORS) >= _ERRORS_MAX:
         _ERRORS.clear()
     _ERRORS[digest] = err
@@ -90,7 +98,9 @@ class HomomorphismStats:
     lps_solved: int = 0
     pairs_checked: int = 0
     uniform_states: int = 0
-    errors: dict = field(default_factory=dict)  # (class of s, class of s') -> LP error
+    # (class of s, class of s') -> what decided the pair (see _pair_error): 0, a lower bound
+    # above epsilon, epsilon (similar) or inf (not similar)
+    errors: dict = field(default_factory=dict)
 
 
 def soft_local_homomorphism(mdp: MDP, demos, *, distance: int = 1, epsilon: float = 0.0) -> np.ndarray:
@@ -123,7 +133,7 @@ def soft_local_homomorphism_with_stats(
             stats.pairs_checked += 1
             err, solved = _pair_error(models.keys[u], models.keys[d], models.models[u], models.models[d], epsilon)
             stats.lps_solved += int(solved)
-            stats.errors[(u, d)] = err  # the LP's error, or a lower bound of it above epsilon
+            stats.errors[(u, d)] = err
             if err <= epsilon + LP_TOLERANCE:
                 similar.append(d)
         similar_sets.setdefault(tuple(similar), []).append(u)

@@ -40,7 +40,35 @@ def _solver() -> highspy.Highs:
             os.dup2(saved, 1)
             os.close(saved)
         _SOLVER.setOptionValue("output_flag", False)
+        # presolve costs more than it saves on LPs of a few dozen variables (measured: 1.7 -> 1.0
+        # ms per racetrack LP, the same optima to 1e-13)
+        _SOLVER.setOptionValue("presolve", "off")
     return _SOLVER
+
+
+def _residual(local: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """vec(T_a F) - vec(F T'_a) as one (A n m, n m) matrix acting on f, with n and m.
+
+    (T_a kron I_m)[(i,k),(j,l)] = T_a[i,j] d_kl and (I_n kron T'_a^T)[(i,k),(j,l)] = d_ij T'_a[l,k],
+    built for all actions by one broadcast (np.kron per action costs more than the LP here).
+    """
+    local = np.asarray(local, dtype=float)
+    other = np.asarray(other, dtype=float)
+    if local.ndim != 3 or other.ndim != 3 or local.shape[0] != other.shape[0]:
+        raise ValueError(f"local MDPs must be (A, n, n) arrays with the same A, got {local.shape}, {other.shape}")
+    A, n, m = local.shape[0], local.shape[1], other.shape[1]
+    eye_m, eye_n = np.eye(m), np.eye(n)
+    residual = (local[:, :, None, :, None] * eye_m[None, None, :, None, :]
+                - eye_n[None, :, None, :, None] * other.transpose(0, 2, 1)[:, None, :, None, :]).reshape(A * n * m, n * m)
+    return residual, n, m
+
+
+def _mapping_bounds(n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of f: f >= 0, and the root row fixed to f(s, s') = 1 (then f(s, s_k) = 0 for s_k != s')."""
+    lower, upper = np.zeros(n * m), np.full(n * m, np.inf)
+    upper[:m] = 0.0
+    lower[0] = upper[0] = 1.0
+    return lower, upper
 
 
 def transfer_lp(local: np.ndarray, other: np.ndarray):
@@ -49,36 +77,25 @@ def transfer_lp(local: np.ndarray, other: np.ndarray):
     Variables: f(i, k) row-major at i*m + k, then e. vec(T_a F) = (T_a kron I_m) f and
     vec(F T'_a) = (I_n kron T'_a^T) f.
     """
-    local = np.asarray(local, dtype=float)
-    other = np.asarray(other, dtype=float)
-    if local.ndim != 3 or other.ndim != 3 or local.shape[0] != other.shape[0]:
-        raise ValueError(f"local MDPs must be (A, n, n) arrays with the same A, got {local.shape}, {other.shape}")
-    A, n, m = local.shape[0], local.shape[1], other.shape[1]
-    nm = n * m
-    eye_m, eye_n = np.eye(m), np.eye(n)
-    residual = np.concatenate([np.kron(local[a], eye_m) - np.kron(eye_n, other[a].T) for a in range(A)])
-    minus_e = -np.ones((A * nm, 1))
+    residual, n, m = _residual(local, other)
+    nm, rows_r = n * m, residual.shape[0]
+    minus_e = -np.ones((rows_r, 1))
     rows = np.block([
         [residual, minus_e],    # residual - e <= 0
         [-residual, minus_e],   # -residual - e <= 0
-        [np.kron(eye_n, np.ones((1, m))), np.zeros((n, 1))],  # sum_k f(i, k) = 1
+        [np.kron(np.eye(n), np.ones((1, m))), np.zeros((n, 1))],  # sum_k f(i, k) = 1
     ])
-    row_lower = np.concatenate([np.full(2 * A * nm, -np.inf), np.ones(n)])
-    row_upper = np.concatenate([np.zeros(2 * A * nm), np.ones(n)])
-    col_lower, col_upper = np.zeros(nm + 1), np.full(nm + 1, np.inf)
-    col_upper[:m] = 0.0                 # f(s, s_k) = 0 for s_k != s' ...
-    col_lower[0] = col_upper[0] = 1.0   # ... and f(s, s') = 1: the root corresponds to the root
+    row_lower = np.concatenate([np.full(2 * rows_r, -np.inf), np.ones(n)])
+    row_upper = np.concatenate([np.zeros(2 * rows_r), np.ones(n)])
+    f_lower, f_upper = _mapping_bounds(n, m)
+    col_lower, col_upper = np.append(f_lower, 0.0), np.append(f_upper, np.inf)
     c = np.zeros(nm + 1)
     c[-1] = 1.0
     return c, rows, row_lower, row_upper, col_lower, col_upper
 
 
-def transfer_error(local: np.ndarray, other: np.ndarray) -> float:
-    """Optimal e of Eq. 24 from ``local`` (A, n, n) to ``other`` (A, m, m); index 0 is each root.
-
-    Raises RuntimeError naming the HiGHS status if the LP is not solved to optimality.
-    """
-    c, rows, row_lower, row_upper, col_lower, col_upper = transfer_lp(local, other)
+def _run(c, rows, row_lower, row_upper, col_lower, col_upper):
+    """Solve with the shared HiGHS instance; returns (status, solver)."""
     matrix = sp.csc_matrix(rows)
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = matrix.shape[1], matrix.shape[0]
@@ -90,7 +107,33 @@ def transfer_error(local: np.ndarray, other: np.ndarray) -> float:
     solver.clearModel()
     solver.passModel(lp)
     solver.run()
-    status = solver.getModelStatus()
+    return solver.getModelStatus(), solver
+
+
+def transfer_error(local: np.ndarray, other: np.ndarray) -> float:
+    """Optimal e of Eq. 24 from ``local`` (A, n, n) to ``other`` (A, m, m); index 0 is each root.
+
+    Raises RuntimeError naming the HiGHS status if the LP is not solved to optimality.
+    """
+    status, solver = _run(*transfer_lp(local, other))
     if status != highspy.HighsModelStatus.kOptimal:
         raise RuntimeError(f"Eq. 24 LP failed: HiGHS status {solver.modelStatusToString(status)}")
     return max(float(solver.getSolution().col_value[-1]), 0.0)
+
+
+def transfer_within(local: np.ndarray, other: np.ndarray, epsilon: float) -> bool:
+    """Whether the optimal e of Eq. 24 is at most ``epsilon``: the feasibility problem with e
+    fixed (-epsilon <= residual <= epsilon as ranged rows), half the rows of the LP and no
+    objective, which is all Algorithm 1 asks of a pair (measured 0.49 against 0.74 ms per
+    racetrack pair). Raises RuntimeError on any HiGHS status but optimal or infeasible.
+    """
+    residual, n, m = _residual(local, other)
+    rows = np.vstack([residual, np.kron(np.eye(n), np.ones((1, m)))])
+    row_lower = np.concatenate([np.full(residual.shape[0], -epsilon), np.ones(n)])
+    row_upper = np.concatenate([np.full(residual.shape[0], epsilon), np.ones(n)])
+    status, solver = _run(np.zeros(n * m), rows, row_lower, row_upper, *_mapping_bounds(n, m))
+    if status == highspy.HighsModelStatus.kOptimal:
+        return True
+    if status == highspy.HighsModelStatus.kInfeasible:
+        return False
+    raise RuntimeError(f"Eq. 24 feasibility LP failed: HiGHS status {solver.modelStatusToString(status)}")
