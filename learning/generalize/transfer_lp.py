@@ -20,7 +20,6 @@ import sys
 
 import highspy
 import numpy as np
-import scipy.sparse as sp
 
 _SOLVER: highspy.Highs | None = None
 
@@ -83,7 +82,7 @@ def transfer_lp(local: np.ndarray, other: np.ndarray):
     rows = np.block([
         [residual, minus_e],    # residual - e <= 0
         [-residual, minus_e],   # -residual - e <= 0
-        [np.kron(np.eye(n), np.ones((1, m))), np.zeros((n, 1))],  # sum_k f(i, k) = 1
+        [np.repeat(np.eye(n), m, axis=1), np.zeros((n, 1))],  # sum_k f(i, k) = 1
     ])
     row_lower = np.concatenate([np.full(2 * rows_r, -np.inf), np.ones(n)])
     row_upper = np.concatenate([np.zeros(2 * rows_r), np.ones(n)])
@@ -96,13 +95,16 @@ def transfer_lp(local: np.ndarray, other: np.ndarray):
 
 def _run(c, rows, row_lower, row_upper, col_lower, col_upper):
     """Solve with the shared HiGHS instance; returns (status, solver)."""
-    matrix = sp.csc_matrix(rows)
+    # column-wise nonzeros straight from the dense array (scipy's conversion costs more here)
+    cols, rows_idx = np.nonzero(rows.T)
     lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = matrix.shape[1], matrix.shape[0]
+    lp.num_col_, lp.num_row_ = rows.shape[1], rows.shape[0]
     lp.col_cost_, lp.col_lower_, lp.col_upper_ = c, col_lower, col_upper
     lp.row_lower_, lp.row_upper_ = row_lower, row_upper
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = matrix.indptr, matrix.indices, matrix.data
+    lp.a_matrix_.start_ = np.searchsorted(cols, np.arange(rows.shape[1] + 1)).astype(np.int32)
+    lp.a_matrix_.index_ = rows_idx.astype(np.int32)
+    lp.a_matrix_.value_ = rows[rows_idx, cols]
     solver = _solver()
     solver.clearModel()
     solver.passModel(lp)
@@ -128,7 +130,7 @@ def transfer_within(local: np.ndarray, other: np.ndarray, epsilon: float) -> boo
     racetrack pair). Raises RuntimeError on any HiGHS status but optimal or infeasible.
     """
     residual, n, m = _residual(local, other)
-    rows = np.vstack([residual, np.kron(np.eye(n), np.ones((1, m)))])
+    rows = np.vstack([residual, np.repeat(np.eye(n), m, axis=1)])  # sum_k f(i, k) = 1
     row_lower = np.concatenate([np.full(residual.shape[0], -epsilon), np.ones(n)])
     row_upper = np.concatenate([np.full(residual.shape[0], epsilon), np.ones(n)])
     status, solver = _run(np.zeros(n * m), rows, row_lower, row_upper, *_mapping_bounds(n, m))
