@@ -95,19 +95,17 @@ def transfer_lp(local: np.ndarray, other: np.ndarray):
 
 def _run(c, rows, row_lower, row_upper, col_lower, col_upper):
     """Solve with the shared HiGHS instance; returns (status, solver)."""
-    # column-wise nonzeros straight from the dense array (scipy's conversion costs more here)
+    # column-wise nonzeros straight from the dense array (scipy's conversion costs more here),
+    # passed as plain arrays (the HighsLp object's attribute setters cost more than the solve)
     cols, rows_idx = np.nonzero(rows.T)
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = rows.shape[1], rows.shape[0]
-    lp.col_cost_, lp.col_lower_, lp.col_upper_ = c, col_lower, col_upper
-    lp.row_lower_, lp.row_upper_ = row_lower, row_upper
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.searchsorted(cols, np.arange(rows.shape[1] + 1)).astype(np.int32)
-    lp.a_matrix_.index_ = rows_idx.astype(np.int32)
-    lp.a_matrix_.value_ = rows[rows_idx, cols]
+    n_row, n_col = rows.shape
+    start = np.searchsorted(cols, np.arange(n_col + 1)).astype(np.int32)
     solver = _solver()
-    solver.clearModel()
-    solver.passModel(lp)
+    passed = solver.passModel(n_col, n_row, cols.size, int(highspy.MatrixFormat.kColwise), int(highspy.ObjSense.kMinimize), 0.0,
+                     c, col_lower, col_upper, row_lower, row_upper, start, rows_idx.astype(np.int32),
+                     rows[rows_idx, cols], np.zeros(n_col, dtype=np.int32))  # integrality: all continuous
+    if passed == highspy.HighsStatus.kError:
+        raise RuntimeError("HiGHS rejected the Eq. 24 LP (passModel returned an error)")
     solver.run()
     return solver.getModelStatus(), solver
 
