@@ -12,9 +12,10 @@ Exact shortcuts, none of which changes the result:
   from s to the set of demonstrated states similar to s's class, and the voters are all the
   similar states at that distance: one multi-source search per distinct similar set
   (``nearest.nearest_votes``) instead of a growing search per state;
-- only "error <= epsilon?" matters, so a pair is settled by the root self-loop bound or by
-  the feasibility form of Eq. 24 with e fixed to epsilon (``transfer_lp.transfer_within``),
-  not by minimising e.
+- only "error <= epsilon?" matters, so a pair is settled by the root self-loop bound, by
+  Eq. 24's linear equalities alone (a least-squares miss larger than epsilon proves the LP
+  infeasible) or by its feasibility form with e fixed to epsilon
+  (``transfer_lp.transfer_within``), not by minimising e.
 """
 
 from __future__ import annotations
@@ -91,8 +92,9 @@ def local_similarity(mdp: MDP, s: int, s_prime: int, distance: int = 1) -> float
 
 @dataclass
 class HomomorphismStats:
-    """Diagnostics of one Algorithm 1 run: classes of local MDPs, LPs solved (others came
-    from equal classes, the process-wide cache or the root self-loop bound), voters."""
+    """Diagnostics of one Algorithm 1 run: classes of local MDPs, pairs that went to Eq. 24
+    (``lps_solved``: its equality test or its LP; the others came from equal classes, the
+    process-wide cache or the root self-loop bound), voters."""
 
     n_classes: int = 0
     lps_solved: int = 0
