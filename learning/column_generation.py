@@ -110,9 +110,13 @@ def max_margin_columns(mdp: MDP, expert_features: np.ndarray, *, tol: float = 1e
         lam, v, w_master, z = _master(Phi, vE)
         w = w_master if center is None else smoothing * center + (1.0 - smoothing) * w_master
         candidate, phi = price(w, warm)
-        if upper - v > tol * scale and float(w_master @ phi) - z <= tol * scale and center is not w_master:
+        at_master = w is w_master
+        if not at_master and upper - v > tol * scale and float(w_master @ phi) - z <= tol * scale:
             candidate, phi = price(w_master, candidate)  # mis-priced: the master's own prices
-        gap = min(upper - v, float(w_master @ phi) - z)
+            at_master = True
+        # upper - v bounds the gap at any prices; the reduced cost only when phi is the best
+        # column for the master's own prices
+        gap = min(upper - v, float(w_master @ phi) - z) if at_master else upper - v
         if gap <= tol * scale:
             active = np.flatnonzero(lam > 1e-12)
             mu = sum(lam[j] * plans[j].occupancy(mdp) for j in active)

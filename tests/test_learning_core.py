@@ -260,6 +260,22 @@ def test_lpal_auto_falls_back_to_columns_when_highs_fails(monkeypatch):
         lp.max_margin_occupancy(d.mdp, vE, solver="highs-ipm")
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_lpal_column_generation_with_many_features_stops_at_the_optimum(seed):
+    # k = 12 features: the smoothed prices and the stopping test are exercised over many columns
+    from learning.column_generation import max_margin_columns
+    from learning.lpal import max_margin_occupancy
+
+    rng = np.random.default_rng(100 + seed)
+    mdp = random_mdp(rng, S=30, A=3, k=12)
+    pi = rng.dirichlet(np.ones(3), size=30)
+    vE = feature_expectations(mdp, pi) * rng.uniform(0.9, 1.1, size=12)
+    _, nu_lp = max_margin_occupancy(mdp, vE, solver="highs-ipm")
+    res = max_margin_columns(mdp, vE)
+    assert res.margin == pytest.approx(nu_lp, abs=1e-6)
+    assert res.iterations > 13  # more than the k starting columns and one price
+
+
 def test_lpal_solver_is_validated():
     d = gridworld(4, 4, seed=0)
     with pytest.raises(ValueError, match="solver"):
