@@ -56,7 +56,7 @@ reproduce: $(STAMP)
 	$(VENV)/bin/apprentice reproduce table1 --jobs 2
 	$(VENV)/bin/apprentice reproduce table2 --jobs 2
 	$(VENV)/bin/apprentice reproduce fig5 --jobs 2
-	$(VENV)/bin/apprentice reproduce fig7 --jobs 2
+	$(VENV)/bin/apprentice reproduce fig7 --diagnose --jobs 2
 	$(VENV)/bin/apprentice reproduce mujoco
 
 clean:
