@@ -139,7 +139,7 @@ def run(quick: bool) -> str:
             seconds = _median_time(_generaliser(name, domain, demos), repeat, mdp)
             paper = paper_row[col] if paper_row else None
             target = targets.get(size)
-            note = f"{stats.n_classes} classes, {stats.lps_solved} LPs" if name == "soft local homomorphism" else ""
+            note = f"{stats.n_classes} classes, {stats.lps_solved} Eq. 24 tests" if name == "soft local homomorphism" else ""
             table.append([
                 f"{size}x{size}/{regions}", name, f"{seconds:.3f}", f"{lpal_s:.2f}", f"{seconds + lpal_s:.2f}",
                 f"{paper:g}" if paper else "n/a",
@@ -173,7 +173,7 @@ def run(quick: bool) -> str:
         *(["Soft local homomorphism on racetrack-1 (section 7.4 state space; paper Table 5: 161.61 s),",
             "5 demonstrations of 30 steps; the second call reuses the MDP's local models and the",
             "process-wide cache of Eq. 24 errors (new demonstrations only add the new class pairs):", "",
-            markdown_table(["call", "seconds", "classes", "LPs solved", "class pairs"], race), ""] if race else []),
+            markdown_table(["call", "seconds", "classes", "pairs tested (QR or LP)", "class pairs"], race), ""] if race else []),
         "Eq. 24 LP solver route, ms per LP over the 8x8 grid's class pairs (max |e - e_used| beside):",
         "",
         markdown_table(["route", "ms/LP", "max diff"], _lp_routes()),
