@@ -9,6 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
+from .column_generation import max_margin_columns
 from .mdp import MDP, expert_fixed, with_initial
 from .planning import solve_many
 from .result import LearnerResult
@@ -73,8 +74,6 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
         raise ValueError("expert_features contain NaN or infinite values")
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    from .column_generation import max_margin_columns
-
     if solver == "columns" or (solver == "auto" and _prefer_columns(S, k)):
         res = max_margin_columns(mdp, vE)
         return res.mu, res.margin

@@ -82,7 +82,7 @@ def transfer_lp(local: np.ndarray, other: np.ndarray):
     rows = np.block([
         [residual, minus_e],    # residual - e <= 0
         [-residual, minus_e],   # -residual - e <= 0
-        [np.repeat(np.eye(n), m, axis=1), np.zeros((n, 1))],  # sum_k f(i, k) = 1
+        [_row_sums(n, m), np.zeros((n, 1))],  # sum_k f(i, k) = 1
     ])
     row_lower = np.concatenate([np.full(2 * rows_r, -np.inf), np.ones(n)])
     row_upper = np.concatenate([np.zeros(2 * rows_r), np.ones(n)])
@@ -121,19 +121,25 @@ def transfer_error(local: np.ndarray, other: np.ndarray) -> float:
     return max(float(solver.getSolution().col_value[-1]), 0.0)
 
 
-def _equalities_too_far(residual: np.ndarray, n: int, m: int, epsilon: float) -> bool:
+def _row_sums(n: int, m: int) -> np.ndarray:
+    """The (n, n m) rows sum_k f(i, k) of Eq. 24's mapping."""
+    return np.repeat(np.eye(n), m, axis=1)
+
+
+def _equalities_too_far(rows: np.ndarray, n_residual: int, m: int, epsilon: float) -> bool:
     """A proof that no f meets Eq. 24 within ``epsilon``, from the linear equalities alone.
 
-    Drop f >= 0 and ask for residual f = 0 with the row sums and the root row fixed: if even
-    the least-squares solution misses by more than ``epsilon`` (plus HiGHS's tolerance) per
-    row on average, every f does, and the LP is infeasible. Most dissimilar pairs are caught
+    ``rows`` are the residual rows (the first ``n_residual``) and the row sums. Drop f >= 0
+    and ask for residual f = 0 with the row sums and the root row fixed: if even the
+    least-squares solution misses by more than ``epsilon`` (plus HiGHS's tolerance) per row
+    on average, every f does, and the LP is infeasible. Most dissimilar pairs are caught
     here (997/1000 sampled racetrack pairs) by one small QR instead of an LP. ``Q`` spans at
     least the columns' span, so the test can only err towards running the LP.
     """
-    M = np.vstack([residual, np.repeat(np.eye(n), m, axis=1), np.eye(m, n * m)])
+    M = np.vstack([rows, np.eye(m, rows.shape[1])])
     b = np.zeros(M.shape[0])
-    b[residual.shape[0]:residual.shape[0] + n] = 1.0
-    b[residual.shape[0] + n] = 1.0  # f(s, s') = 1, f(s, s_k) = 0 for the other s_k
+    b[n_residual:rows.shape[0]] = 1.0  # every row of f sums to 1
+    b[rows.shape[0]] = 1.0  # f(s, s') = 1, f(s, s_k) = 0 for the other s_k
     Q, _ = np.linalg.qr(M)
     miss = float(np.linalg.norm(b - Q @ (Q.T @ b)))
     return miss > (epsilon + 1e-6) * np.sqrt(M.shape[0])
@@ -146,9 +152,9 @@ def transfer_within(local: np.ndarray, other: np.ndarray, epsilon: float) -> boo
     racetrack pair). Raises RuntimeError on any HiGHS status but optimal or infeasible.
     """
     residual, n, m = _residual(local, other)
-    if _equalities_too_far(residual, n, m, epsilon):
+    rows = np.vstack([residual, _row_sums(n, m)])
+    if _equalities_too_far(rows, residual.shape[0], m, epsilon):
         return False
-    rows = np.vstack([residual, np.repeat(np.eye(n), m, axis=1)])  # sum_k f(i, k) = 1
     row_lower = np.concatenate([np.full(residual.shape[0], -epsilon), np.ones(n)])
     row_upper = np.concatenate([np.full(residual.shape[0], epsilon), np.ones(n)])
     status, solver = _run(np.zeros(n * m), rows, row_lower, row_upper, *_mapping_bounds(n, m))
