@@ -238,6 +238,33 @@ def test_regression_lp_follows_the_expert_and_is_a_flow():
     np.testing.assert_allclose(policy[free], mu[free] / mu_s[free, None], atol=1e-9)
 
 
+@pytest.mark.parametrize("solver", ["clarabel", "highs"])
+def test_regression_lp_optimum_matches_a_direct_cvxpy_model(solver):
+    """Both solvers reach the optimum of section 7.2's LP written out on mu (S, A) directly."""
+    import cvxpy as cp
+
+    from learning.generalize.regression import polynomial_features, regression_occupancy
+
+    dom = gridworld(6, 4, seed=3)
+    mdp = dom.mdp
+    stochastic = np.random.default_rng(2).dirichlet(np.ones(4), size=mdp.n_states)
+    demos = learning.sample_trajectories(mdp, stochastic, 3, 15, seed=7)
+    empirical, visited = learning.empirical_policy(mdp, demos)
+    S, A = mdp.n_states, mdp.n_actions
+    phi = polynomial_features(dom.coordinates, 2)
+    mu, theta = cp.Variable((S, A), nonneg=True), cp.Variable(phi.shape[1])
+    d = cp.sum(mu, axis=1)
+    inflow = mdp.T_transposed.toarray() @ cp.reshape(mu, (S * A,), order="C")
+    constraints = [d - mdp.gamma * inflow == mdp.initial]
+    constraints += [mu[s, :] == empirical[s] * d[s] for s in visited]
+    best = cp.Problem(cp.Minimize(cp.norm1(d - phi @ theta)), constraints).solve(solver=cp.CLARABEL)
+    ours, coefficients = regression_occupancy(mdp, demos, coordinates=dom.coordinates, solver=solver)
+    misfit = np.abs(ours.sum(axis=1) - phi @ coefficients).sum()
+    assert misfit == pytest.approx(best, rel=1e-6)
+    inflow_ours = mdp.T_transposed @ ours.reshape(-1)
+    np.testing.assert_allclose(ours.sum(axis=1) - mdp.gamma * inflow_ours, mdp.initial, atol=1e-7)
+
+
 def _lpal():
     module = importlib.import_module("learning.lpal")
     return module.lpal
@@ -277,6 +304,7 @@ def test_bad_input_raises_value_error():
         lambda: G.local_similarity(mdp, 0, 1, 0),
         lambda: G.regression(mdp, demos, coordinates=coords, degree=-1),
         lambda: G.regression(mdp, demos, coordinates=np.full_like(coords, np.nan)),
+        lambda: G.regression(mdp, demos, coordinates=coords, solver="gurobi"),
         lambda: G.complete_policy(np.full((mdp.n_states, 4), 0.5)),
         lambda: G.complete_policy(np.full((3, 4), 0.25), mdp),
     ]

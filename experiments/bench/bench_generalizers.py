@@ -55,6 +55,19 @@ def _generaliser(name: str, domain, demos):
     }[name]
 
 
+def _regression_routes(domain, demos) -> list[object]:
+    """One grid's section 7.2 LP through both solvers: seconds and the optimal L1 misfit."""
+    from learning.generalize.regression import polynomial_features, regression_occupancy
+
+    phi = polynomial_features(domain.coordinates, 2)
+    row: list[object] = []
+    for solver in ("clarabel", "highs"):
+        t0 = time.perf_counter()
+        mu, theta = regression_occupancy(domain.mdp, demos, coordinates=domain.coordinates, solver=solver)
+        row += [f"{time.perf_counter() - t0:.3f}", f"{np.abs(mu.sum(axis=1) - phi @ theta).sum():.6f}"]
+    return row
+
+
 def _lp_routes(repeat_pairs: int = 40) -> list[list[object]]:
     """ms per Eq. 24 LP: highspy direct (used), scipy linprog, cvxpy with Parameters."""
     import cvxpy as cp
@@ -121,7 +134,7 @@ def _racetrack_rows() -> list[list[object]]:
 def run(quick: bool) -> str:
     sizes = QUICK_SIZES if quick else SIZES
     repeat = 1 if quick else 3
-    table, checks = [], []
+    table, checks, regression_rows = [], [], []
     for size, regions, horizon in sizes:
         domain = gridworld(size, regions, seed=0)
         mdp = domain.mdp
@@ -148,6 +161,7 @@ def run(quick: bool) -> str:
             ])
             if target:
                 checks.append((f"{name}, {size}x{size}", seconds, target))
+        regression_rows.append([f"{size}x{size}/{regions}", *_regression_routes(domain, demos)])
     race = [] if quick else _racetrack_rows()
     parts = [
         "Generaliser alone (median of %d runs), one LPAL solve on the generalised Eq. 5 counts, and" % repeat,
@@ -164,11 +178,20 @@ def run(quick: bool) -> str:
         "against a demonstrated one; equal classes are 0 without an LP), most of them by a QR test of",
         "Eq. 24's equalities and the rest by its feasibility LP, so its cost no longer grows with",
         "|S|^2 LPs; what remains is building the |S| local MDPs and one multi-source search per set of",
-        "similar states. Regression is a single LP with S*A + 2S + 6 variables; its",
-        "Bellman-flow rows (gamma = 0.99) and 6 dense polynomial columns make HiGHS slow (at 48x48:",
-        "dual simplex, primal simplex, IPM with and without crossover, PDLP, per-state copies of the",
-        "coefficients and solving the dual LP were tried; HiGHS's default choice was the fastest;",
-        "column generation over state occupancies tails off, 400 iterations unconverged on 16x16).",
+        "similar states.",
+        "",
+        "Regression is one LP (S*A + 2S + 6 variables, 2S rows; a demonstrated state has one",
+        "column, the expert's action mixture). HiGHS's dual simplex needs ~23,000 iterations at",
+        "48x48 (gamma = 0.99 flow rows, 6 dense polynomial columns); primal simplex, IPX with and",
+        "without crossover, PDLP, per-state coefficient copies, the dual LP and column generation",
+        "over state occupancies were all slower. Clarabel's interior point method (direct",
+        "factorisation of the sparse KKT system) solves it in ~40 iterations and is the default.",
+        "It returns a point inside the optimal face, not a vertex: the misfit is the same (below),",
+        "but where the optimum is not unique the occupancy, hence the Eq. 12 policy, differs.",
+        "One run of each route (seconds, optimal misfit sum |eps(s)|):",
+        "",
+        markdown_table(["grid", "Clarabel s (default)", "Clarabel misfit", "HiGHS simplex s", "HiGHS misfit"],
+                       regression_rows),
         "",
         *(["Soft local homomorphism on racetrack-1 (section 7.4 state space; paper Table 5: 161.61 s),",
             "5 demonstrations of 30 steps; the second call reuses the MDP's local models and the",

@@ -8,8 +8,10 @@ the Bellman-flow constraints (Eq. 5) and follow the expert on S^E; the policy is
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from itertools import combinations_with_replacement
 
+import clarabel
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
@@ -37,14 +39,18 @@ def polynomial_features(coordinates: np.ndarray, degree: int) -> np.ndarray:
     return np.stack(columns, axis=1)
 
 
-def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2) -> np.ndarray:
-    """Generalise pi^E with the section 7.2 regression LP (sparse, HiGHS). Returns (S, A).
+def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, solver: str = "clarabel") -> np.ndarray:
+    """Generalise pi^E with the section 7.2 regression LP (sparse). Returns (S, A).
 
     The policy is Eq. 12 of the LP's occupancy (uniform where mu(s) = 0), and exactly the
-    empirical pi^E on S^E (the LP enforces it up to round-off). Raises ValueError on bad
-    input and RuntimeError naming the HiGHS status if the LP fails.
+    empirical pi^E on S^E. ``solver`` is "clarabel" (interior point, the default; it
+    returns a point inside the optimal face, and falls back to HiGHS if it does not reach
+    its tolerances) or "highs" (dual simplex: an optimal vertex, 5-15x slower from 24x24
+    up). Both reach the same optimal misfit, but where the optimum is not unique they
+    return different optimal occupancies, hence different policies. Raises ValueError on
+    bad input and RuntimeError naming the solvers' status if the LP fails.
     """
-    mu, _ = regression_occupancy(mdp, demos, coordinates=coordinates, degree=degree)
+    mu, _ = regression_occupancy(mdp, demos, coordinates=coordinates, degree=degree, solver=solver)
     expert, visited = empirical_policy(mdp, demos)
     S, A = mu.shape
     mu_s = mu.sum(axis=1)
@@ -55,50 +61,97 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2) -> 
     return policy
 
 
-def regression_occupancy(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2) -> tuple[np.ndarray, np.ndarray]:
+def regression_occupancy(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2,
+                         solver: str = "clarabel") -> tuple[np.ndarray, np.ndarray]:
     """The section 7.2 LP's optimum: (mu (S, A), polynomial coefficients alpha (p,))."""
     if int(degree) != degree or degree < 0:
         raise ValueError(f"degree must be an integer >= 0, got {degree!r}")
+    if solver not in _SOLVERS:
+        raise ValueError(f"solver must be one of {sorted(_SOLVERS)}, got {solver!r}")
     coords = _check_coordinates(coordinates, mdp.n_states)
+    lp = _regression_lp(mdp, demos, polynomial_features(coords, int(degree)))
+    x, theta = _SOLVERS[solver](lp)
+    mu = (lp.columns @ np.maximum(x, 0.0)).reshape(mdp.n_states, mdp.n_actions)
+    return mu, theta
+
+
+@dataclass(frozen=True)
+class _RegressionLP:
+    """min 1.(e+ + e-) s.t. flow x = alpha, states x - phi theta - e+ + e- = 0, x, e+-  >= 0.
+
+    x has one column per (unvisited state, action) and one per demonstrated state, whose
+    column is the expert's action mixture: mu(s, .) = pi^E(s, .) x_s is exactly "S^E follows
+    the expert", without the rows and fixed columns that saying it on mu would take.
+    """
+
+    flow: sp.csr_matrix      # (S, n) Eq. 5's rows in x
+    states: sp.csr_matrix    # (S, n) sum_a mu(s, a) in x
+    phi: np.ndarray          # (S, p) the polynomial features
+    initial: np.ndarray      # (S,) alpha
+    columns: sp.csr_matrix   # (S*A, n) mu = columns @ x
+
+
+def _regression_lp(mdp: MDP, demos, phi: np.ndarray) -> _RegressionLP:
     expert, visited = empirical_policy(mdp, demos)
     S, A = mdp.n_states, mdp.n_actions
-    SA = S * A
-    phi = polynomial_features(coords, int(degree))
-    p = phi.shape[1]
-    # Variables: [mu (S*A) >= 0 | alpha (p) free | eps+ (S) >= 0 | eps- (S) >= 0].
-    n_var = SA + p + 2 * S
-    aggregate = sp.csr_matrix((np.ones(SA), (np.repeat(np.arange(S), A), np.arange(SA))), shape=(S, SA))
-    zeros_p, zeros_s = sp.csr_matrix((S, p)), sp.csr_matrix((S, S))
+    free = np.setdiff1d(np.arange(S), visited)
+    n_free = free.size * A
+    pairs = np.concatenate([(free[:, None] * A + np.arange(A)).reshape(-1), (visited[:, None] * A + np.arange(A)).reshape(-1)])
+    column = np.concatenate([np.arange(n_free), n_free + np.repeat(np.arange(visited.size), A)])
+    weight = np.concatenate([np.ones(n_free), expert[visited].reshape(-1)])
+    used = weight > 0
+    n = n_free + visited.size
+    columns = sp.csr_matrix((weight[used], (pairs[used], column[used])), shape=(S * A, n))
+    state_of = np.concatenate([np.repeat(free, A), visited])
+    states = sp.csr_matrix((np.ones(n), (state_of, np.arange(n))), shape=(S, n))
+    flow = (states - mdp.gamma * (mdp.T_transposed @ columns)).tocsr()
+    return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float), columns)
+
+
+def _equalities(lp: _RegressionLP) -> sp.csc_matrix:
+    """The 2S equality rows over [x | theta | e+ | e-]."""
+    S, p = lp.phi.shape
     eye = sp.identity(S, format="csr")
-    # Eq. 5: sum_a mu(s, a) - gamma sum_{s'', a} T(s'', a, s) mu(s'', a) = alpha(s).
-    flow = sp.hstack([aggregate - mdp.gamma * mdp.T_transposed, zeros_p, zeros_s, zeros_s])
-    # The model: sum_a mu(s, a) - phi(s) alpha - eps+(s) + eps-(s) = 0.
-    model = sp.hstack([aggregate, -sp.csr_matrix(phi), -eye, eye])
-    blocks, rhs = [flow, model], [mdp.initial, np.zeros(S)]
-    bounds = np.zeros((n_var, 2))
+    return sp.vstack([
+        sp.hstack([lp.flow, sp.csr_matrix((S, p + 2 * S))]),
+        sp.hstack([lp.states, -sp.csr_matrix(lp.phi), -eye, eye]),
+    ]).tocsc()
+
+
+def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
+    S, p = lp.phi.shape
+    n = lp.flow.shape[1]
+    n_var = n + p + 2 * S
+    signed = np.concatenate([np.arange(n), n + p + np.arange(2 * S)])  # x, e+, e- >= 0
+    nonneg = sp.csr_matrix((-np.ones(signed.size), (np.arange(signed.size), signed)), shape=(signed.size, n_var))
+    constraints = sp.vstack([_equalities(lp), nonneg]).tocsc()
+    rhs = np.concatenate([lp.initial, np.zeros(S), np.zeros(signed.size)])
+    cost = np.concatenate([np.zeros(n + p), np.ones(2 * S)])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
+                                      [clarabel.ZeroConeT(2 * S), clarabel.NonnegativeConeT(signed.size)], settings).solve()
+    if solution.status != clarabel.SolverStatus.Solved:
+        # Only a numerically hard LP gets here; the simplex route is slower but exact.
+        try:
+            return _solve_highs(lp)
+        except RuntimeError as error:
+            raise RuntimeError(f"regression LP failed: Clarabel status {solution.status}; {error}") from None
+    x = np.asarray(solution.x)
+    return x[:n], x[n:n + p].copy()
+
+
+def _solve_highs(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
+    S, p = lp.phi.shape
+    n = lp.flow.shape[1]
+    bounds = np.zeros((n + p + 2 * S, 2))
     bounds[:, 1] = np.inf
-    bounds[SA:SA + p, 0] = -np.inf
-    # S^E follows the expert: mu(s, a) = 0 where pi^E(s, a) = 0 (a bound), and for states
-    # with several demonstrated actions mu(s, a) = pi^E(s, a) sum_b mu(s, b) (one row per
-    # extra action; the last one is implied by the others).
-    not_taken = np.zeros((S, A), dtype=bool)
-    not_taken[visited] = expert[visited] == 0
-    bounds[:SA, 1][not_taken.reshape(-1)] = 0.0
-    mixed = visited[np.count_nonzero(expert[visited] > 0, axis=1) > 1]
-    rows, cols, vals = [], [], []
-    r = 0
-    for s in mixed.tolist():
-        for a in np.flatnonzero(expert[s] > 0)[:-1].tolist():
-            rows += [r] * A
-            cols += list(range(s * A, s * A + A))
-            vals += [-expert[s, a]] * A  # mu(s, a) - pi(s, a) sum_b mu(s, b) = 0
-            vals[-A + a] += 1.0
-            r += 1
-    if r:
-        blocks.append(sp.csr_matrix((vals, (rows, cols)), shape=(r, n_var)))
-        rhs.append(np.zeros(r))
-    c = np.concatenate([np.zeros(SA + p), np.ones(2 * S)])
-    res = linprog(c, A_eq=sp.vstack(blocks).tocsc(), b_eq=np.concatenate(rhs), bounds=bounds, method="highs")
+    bounds[n:n + p, 0] = -np.inf
+    cost = np.concatenate([np.zeros(n + p), np.ones(2 * S)])
+    res = linprog(cost, A_eq=_equalities(lp), b_eq=np.concatenate([lp.initial, np.zeros(S)]), bounds=bounds, method="highs")
     if res.status != 0:
         raise RuntimeError(f"regression LP failed: HiGHS status {res.status} ({res.message})")
-    return np.maximum(res.x[:SA].reshape(S, A), 0.0), res.x[SA:SA + p].copy()
+    return res.x[:n], res.x[n:n + p].copy()
+
+
+_SOLVERS = {"clarabel": _solve_clarabel, "highs": _solve_highs}
