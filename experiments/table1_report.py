@@ -251,7 +251,10 @@ def differences(groups, claims) -> list[str]:
             "  demonstrated states it picks whatever actions make the flow fit best, which need not lead back",
             "  to the rewarded region, so it can fall below uniform actions (maximum entropy), as the paper",
             "  also reports on several rows. The fit only constrains sum_a mu(s, a), so the LP can have",
-            "  many optimal occupancies, and which one the solver returns (HiGHS here) matters.",
+            "  many optimal occupancies, and which one the solver returns matters: here Clarabel's interior",
+            "  point, a point inside the optimal face (`regression(..., solver=\"highs\")` returns a simplex",
+            "  vertex instead; on 25 draws of 16x16-32x32 the two scored within 0.02 of each other on average,",
+            "  up to 0.15 apart on single draws).",
         ]
     return notes
 
@@ -314,6 +317,13 @@ def _time_notes(groups) -> list[str]:
             "30-670 s): the Eq. 24 LPs are solved once per pair of local-MDP classes (9 classes on an",
             "open grid: interior, 4 edges, 4 corners) instead of once per pair of states, and the",
             "growing searches of Algorithm 1 are one multi-source search per set of similar states.",
+        ]
+    reg = [float(ms["regression"]["generalise_seconds"].mean()) for ms in groups.values() if "regression" in ms]
+    if reg:
+        notes += [
+            f"Regression's generaliser takes {min(reg):.2f}-{max(reg):.2f} s: section 7.2's LP solved by Clarabel's",
+            "interior point method; HiGHS's dual simplex (`solver=\"highs\"`) takes about 9 s on 48x48 alone",
+            "(docs/benchmarks.md compares the two).",
         ]
     return notes
 
