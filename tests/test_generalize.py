@@ -265,6 +265,23 @@ def test_regression_lp_optimum_matches_a_direct_cvxpy_model(solver):
     np.testing.assert_allclose(ours.sum(axis=1) - mdp.gamma * inflow_ours, mdp.initial, atol=1e-7)
 
 
+def test_regression_falls_back_to_highs_when_clarabel_stops_short(monkeypatch):
+    module = importlib.import_module("learning.generalize.regression")
+
+    dom, expert, demos = _grid_case(size=6, regions=4, n=3, horizon=15, seed=5)
+    vertex, _ = module.regression_occupancy(dom.mdp, demos, coordinates=dom.coordinates, solver="highs")
+    settings = module.clarabel.DefaultSettings
+
+    def one_iteration():
+        s = settings()
+        s.max_iter = 1
+        return s
+
+    monkeypatch.setattr(module.clarabel, "DefaultSettings", one_iteration)
+    fallback, _ = module.regression_occupancy(dom.mdp, demos, coordinates=dom.coordinates)
+    np.testing.assert_allclose(fallback, vertex, atol=1e-9)
+
+
 def _lpal():
     module = importlib.import_module("learning.lpal")
     return module.lpal
