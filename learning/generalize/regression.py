@@ -45,7 +45,7 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, sol
     The policy is Eq. 12 of the LP's occupancy (uniform where mu(s) = 0), and exactly the
     empirical pi^E on S^E. ``solver`` is "clarabel" (interior point, the default; it
     returns a point inside the optimal face, and falls back to HiGHS if it does not reach
-    its tolerances) or "highs" (dual simplex: an optimal vertex, 5-15x slower from 24x24
+    its tolerances) or "highs" (dual simplex: an optimal vertex, 4-15x slower from 24x24
     up). Both reach the same optimal misfit, but where the optimum is not unique they
     return different optimal occupancies, hence different policies. Raises ValueError on
     bad input and RuntimeError naming the solvers' status if the LP fails.
@@ -108,14 +108,16 @@ def _regression_lp(mdp: MDP, demos, phi: np.ndarray) -> _RegressionLP:
     return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float), columns)
 
 
-def _equalities(lp: _RegressionLP) -> sp.csc_matrix:
-    """The 2S equality rows over [x | theta | e+ | e-]."""
+def _equalities(lp: _RegressionLP) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+    """The 2S equality rows over [x | theta | e+ | e-], their right-hand side and the cost."""
     S, p = lp.phi.shape
+    n = lp.flow.shape[1]
     eye = sp.identity(S, format="csr")
-    return sp.vstack([
+    rows = sp.vstack([
         sp.hstack([lp.flow, sp.csr_matrix((S, p + 2 * S))]),
         sp.hstack([lp.states, -sp.csr_matrix(lp.phi), -eye, eye]),
     ]).tocsc()
+    return rows, np.concatenate([lp.initial, np.zeros(S)]), np.concatenate([np.zeros(n + p), np.ones(2 * S)])
 
 
 def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
@@ -124,9 +126,9 @@ def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
     n_var = n + p + 2 * S
     signed = np.concatenate([np.arange(n), n + p + np.arange(2 * S)])  # x, e+, e- >= 0
     nonneg = sp.csr_matrix((-np.ones(signed.size), (np.arange(signed.size), signed)), shape=(signed.size, n_var))
-    constraints = sp.vstack([_equalities(lp), nonneg]).tocsc()
-    rhs = np.concatenate([lp.initial, np.zeros(S), np.zeros(signed.size)])
-    cost = np.concatenate([np.zeros(n + p), np.ones(2 * S)])
+    rows, rhs, cost = _equalities(lp)
+    constraints = sp.vstack([rows, nonneg]).tocsc()
+    rhs = np.concatenate([rhs, np.zeros(signed.size)])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
@@ -147,8 +149,8 @@ def _solve_highs(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
     bounds = np.zeros((n + p + 2 * S, 2))
     bounds[:, 1] = np.inf
     bounds[n:n + p, 0] = -np.inf
-    cost = np.concatenate([np.zeros(n + p), np.ones(2 * S)])
-    res = linprog(cost, A_eq=_equalities(lp), b_eq=np.concatenate([lp.initial, np.zeros(S)]), bounds=bounds, method="highs")
+    rows, rhs, cost = _equalities(lp)
+    res = linprog(cost, A_eq=rows, b_eq=rhs, bounds=bounds, method="highs")
     if res.status != 0:
         raise RuntimeError(f"regression LP failed: HiGHS status {res.status} ({res.message})")
     return res.x[:n], res.x[n:n + p].copy()
