@@ -131,6 +131,9 @@ def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
     rhs = np.concatenate([rhs, np.zeros(signed.size)])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
+    # Clarabel's "auto" picks the multithreaded faer factorisation from a few thousand states,
+    # which is 4x slower than QDLDL on the racetrack's KKT systems and no faster on grids.
+    settings.direct_solve_method = "qdldl"
     solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
                                       [clarabel.ZeroConeT(2 * S), clarabel.NonnegativeConeT(signed.size)], settings).solve()
     if solution.status != clarabel.SolverStatus.Solved:
