@@ -10,6 +10,7 @@ from .mdp import MDP, empirical_policy
 from .mmp import bootstrapped_mmp, mmp
 from .planning import Plan, evaluate, feature_expectations, occupancy, plan, policy_value, solve, solve_many
 from .result import LearnerResult
+from .trust import AGREEMENT_THRESHOLD, Trust, TrustWarning
 from .sampling import monte_carlo_feature_expectations, sample_trajectories
 from .maxent import bootstrapped_maxent_irl, maxent_irl  # issue 7
 from . import generalize  # noqa: E402,F401  (issue 3: policy generalisers of section 6)
@@ -20,5 +21,5 @@ __all__ = [
     "hoeffding_bound", "lpal", "mmp", "monte_carlo_average_reward",
     "monte_carlo_feature_expectations", "occupancy", "plan", "policy_value",
     "sample_trajectories", "solve", "solve_many", "trajectories_needed",
-    "bootstrapped_maxent_irl", "maxent_irl",
+    "bootstrapped_maxent_irl", "maxent_irl", "AGREEMENT_THRESHOLD", "Trust", "TrustWarning",
 ]

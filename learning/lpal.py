@@ -14,6 +14,7 @@ from .mdp import MDP, expert_fixed, with_initial
 from .planning import solve_many
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
+from .trust import assess, policy_agreement, warn_if_untrusted
 
 
 class SolverError(RuntimeError):
@@ -105,17 +106,66 @@ def _max_margin_lp(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
     return res.x[:n].reshape(S, A), float(res.x[-1])
 
 
-def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None, solver: str = "auto") -> LearnerResult:
+SIGNS = ("nonnegative", "free")
+
+
+def signed_features(mdp: MDP) -> MDP:
+    """``mdp`` with features [F, -F]: the game of Eqs. 11 / 20 over these 2k features is the
+    one over every sign of the reward weights (the margin then measures how far the policy's
+    counts stay inside the expert's on both sides)."""
+    F = sp.hstack([mdp.F, -mdp.F]).tocsr()
+    return MDP(mdp.T, F, mdp.initial, mdp.gamma, n_actions=mdp.n_actions)
+
+
+def _check_signs(signs: str) -> None:
+    if signs not in SIGNS:
+        raise ValueError(f"signs must be one of {SIGNS}, got {signs!r}")
+
+
+def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None, solver: str = "auto",
+         signs: str = "nonnegative") -> LearnerResult:
     """LPAL (Eqs. 11-12): the policy maximising the worst-case feature margin over the expert.
 
     Give either ``demos`` (the expert's counts are then the Monte Carlo estimate of Eq. 13)
     or ``expert_features`` (e.g. the exact counts of a generalised policy, section 6).
+
+    Sign assumption: the game of Eq. 11 is over reward weights in the simplex (Syed &
+    Schapire), i.e. it assumes every true weight is non-negative, so a policy that collects
+    *more* of every feature than the expert wins. With a feature whose true weight is
+    negative (a penalty), that policy collects the penalty too and can score below a random
+    one. ``signs="free"`` drops the assumption: the game is played over [F, -F]
+    (:func:`signed_features`), so the policy's counts must match the expert's from both sides.
     """
     t0 = time.perf_counter()
     if (demos is None) == (expert_features is None):
         raise ValueError("lpal needs exactly one of demos or expert_features")
-    vE = monte_carlo_feature_expectations(mdp, demos) if expert_features is None else expert_features
-    return _max_margin_result(mdp, vE, t0, solver)
+    _check_signs(signs)
+    if expert_features is not None:
+        vE = expert_features
+    elif signs == "free":
+        # matching counts from both sides needs them on the occupancy's scale: Eq. 13 stops at
+        # the demonstrations' horizon (see learning.maxent.expert_counts_from_demonstrations)
+        from .maxent import expert_counts_from_demonstrations
+
+        vE, _ = expert_counts_from_demonstrations(mdp, demos, "occupancy")
+    else:
+        vE = monte_carlo_feature_expectations(mdp, demos)
+    if signs == "free":
+        vE = np.asarray(vE, dtype=float)
+        result = _max_margin_result(signed_features(mdp), np.r_[vE, -vE], t0, solver)
+    else:
+        result = _max_margin_result(mdp, vE, t0, solver)
+    return _with_trust(mdp, demos, result, "monte_carlo_lpal", signs)
+
+
+def _with_trust(mdp: MDP, demos, result: LearnerResult, name: str, signs: str) -> LearnerResult:
+    """Attach the agreement check (when there are demonstrations) and warn if it fails."""
+    result.info["signs"] = signs
+    if demos is None:
+        return result
+    result.trust = assess(result.objective[-1], True, policy_agreement(mdp, demos, result.policy))
+    warn_if_untrusted(result.trust, name, stacklevel=4)
+    return result
 
 
 def _max_margin_result(mdp: MDP, expert_features: np.ndarray, t0: float, solver: str) -> LearnerResult:
@@ -142,10 +192,21 @@ def bootstrapped_feature_bounds(mdp: MDP, demos) -> np.ndarray:
     return V @ mdp.initial
 
 
-def bootstrapped_lpal(mdp: MDP, demos, *, solver: str = "auto", initial=None) -> LearnerResult:
+def bootstrapped_lpal(mdp: MDP, demos, *, solver: str = "auto", initial=None,
+                      signs: str = "nonnegative") -> LearnerResult:
     """Analytically bootstrapped LPAL (Eqs. 19-20): LPAL against v^E_i, the best value of
     each feature among the policies that agree with the expert on the demonstrated states.
-    ``initial`` as for ``bootstrapped_mmp`` (the start distribution of Eqs. 19-20)."""
+    ``initial`` as for ``bootstrapped_mmp`` (the start distribution of Eqs. 19-20).
+
+    Sign assumption as for :func:`lpal`: v^E_i is the *largest* count of feature i the
+    expert-consistent policies reach, so the learner seeks as much of every feature as they
+    could; a penalised feature (negative true weight) is sought too. ``signs="free"`` plays
+    the game over [F, -F], whose bounds are the largest and the smallest count of each
+    feature in G_piE: the policy keeps every count inside what the demonstrations allow.
+    """
     t0 = time.perf_counter()
+    _check_signs(signs)
     mdp = with_initial(mdp, demos, initial)
-    return _max_margin_result(mdp, bootstrapped_feature_bounds(mdp, demos), t0, solver)
+    game = signed_features(mdp) if signs == "free" else mdp
+    result = _max_margin_result(game, bootstrapped_feature_bounds(game, demos), t0, solver)
+    return _with_trust(mdp, demos, result, "bootstrapped_lpal", signs)

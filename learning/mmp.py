@@ -4,7 +4,9 @@ Both minimise a loss of the form (Eqs. 8 and 17)
 
     c_q(w) = (max_{mu in G} (w^T F + l) mu - V_E(w))^q + lambda/2 ||w||^2
 
-by the subgradient method (Eq. 10). Monte Carlo MMP uses V_E(w) = w^T v_hat (Eq. 13);
+by default as a regularised, scale-free problem solved by cutting planes and DCA
+(:mod:`learning.margin`), or by the paper's subgradient method (Eq. 10,
+``optimizer="subgradient"``). Monte Carlo MMP uses V_E(w) = w^T v_hat (Eq. 13);
 bootstrapped MMP uses V_E(w) = max_{mu' in G_piE} w^T F mu' (Eqs. 17-18), the value of
 the best policy that agrees with the expert on the demonstrated states.
 """
@@ -16,10 +18,14 @@ from typing import Callable
 
 import numpy as np
 
+from . import margin
 from .mdp import MDP, empirical_policy, expert_fixed, with_initial
 from .planning import solve
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
+from .trust import assess, q_agreement, warn_if_untrusted
+
+OPTIMIZERS = ("dca", "subgradient")
 
 
 def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0) -> np.ndarray:
@@ -113,28 +119,78 @@ def _learn(
         mdp, l, expert_term, q=q, lam=lam, step=step, schedule=schedule, iterations=iterations,
         normalize=normalize, tol=tol, w0=w0,
     )
-    policy = solve(mdp, w).policy
-    info.update(method=name, q=q, lam=lam, step=step, schedule=schedule)
-    return LearnerResult(policy=policy, weights=w, iterations=its, objective=history,
-                         seconds=time.perf_counter() - t0, info=info)
+    greedy = solve(mdp, w)
+    info.update(method=name, optimizer="subgradient", q=q, lam=lam, step=step, schedule=schedule)
+    # the subgradient method has no convergence test beyond a vanishing hinge
+    converged = bool(history) and history[-1] <= tol and lam == 0.0
+    return _finish(mdp, demos, name, greedy, w, its, history, t0, info, converged, min(history))
+
+
+def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, beta: float, unvisited_cost: float, name: str,
+               fixed=None, v_hat=None) -> LearnerResult:
+    t0 = time.perf_counter()
+    if expert_set not in margin.EXPERT_SETS:
+        raise ValueError(f"expert_set must be one of {margin.EXPERT_SETS}, got {expert_set!r}")
+    if beta < 0:
+        raise ValueError(f"beta must be >= 0, got {beta}")
+    scale = margin.feature_scale(mdp)
+    l = deviation_cost(mdp, demos, unvisited=unvisited_cost).reshape(-1)
+    prob = margin.MarginProblem(mdp=mdp, demos=demos, l=l, expert_set=expert_set, scale=scale, fixed=fixed,
+                                beta=beta, v_hat=None if v_hat is None else v_hat * (1.0 - mdp.gamma) / scale)
+    fit = margin.fit(prob, rho=rho)
+    greedy = solve(mdp, fit.w)
+    info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho, "beta": beta,
+            "path": fit.path, "plans": fit.plans + 1, "best_loss": fit.path[-1]["objective"]}
+    chosen = next(p for p in fit.path if p["rho"] == fit.rho)
+    return _finish(mdp, demos, name, greedy, fit.w, len(fit.history), fit.history, t0, info, fit.converged,
+                   chosen["objective"])
+
+
+def _finish(mdp: MDP, demos, name, greedy, w, its, history, t0, info, converged, objective) -> LearnerResult:
+    agree, ties = q_agreement(mdp, demos, greedy.Q)
+    regret = None
+    if name == "bootstrapped_mmp":
+        best_consistent = solve(mdp, w, fixed=expert_fixed(mdp, demos), init=greedy)
+        r_scale = float(np.abs(mdp.F @ w).max()) if np.any(w) else 0.0
+        regret = (greedy.value - best_consistent.value) * (1.0 - mdp.gamma) / r_scale if r_scale > 0 else None
+    trust = assess(objective, converged, agree, expert_set_regret=regret, ties=ties, weights=w)
+    warn_if_untrusted(trust, name, stacklevel=4)
+    return LearnerResult(policy=greedy.policy, weights=w, iterations=its, objective=list(history),
+                         seconds=time.perf_counter() - t0, info=info, trust=trust)
 
 
 def mmp(
-    mdp: MDP, demos, *, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
-    iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float = 0.0,
+    mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0,
+    step: float = 10.0, schedule: str = "sqrt", iterations: int = 50, normalize: bool = True, tol: float = 1e-9,
+    w0=None, unvisited_cost: float = 0.0, expert_scale="occupancy",
 ) -> LearnerResult:
     """Monte Carlo MMP (Eqs. 8-10): the expert's counts are the Eq. 13 estimate v_hat.
 
-    Options: slack power ``q`` in {1, 2}; regulariser ``lam``; step size ``step`` with
-    ``schedule`` 'sqrt' (step/sqrt(t)), 'harmonic' (step/t), 'constant', or 'polyak' (length
-    step * loss / |g|: invariant to the scale of the features, no step constant to tune; it
-    can keep growing w where the loss only vanishes at infinity); ``normalize``
-    divides the subgradient by its norm; ``iterations`` caps the loop; ``unvisited_cost`` is
-    the deviation cost l on states the expert never visited (0 by default, see
-    ``deviation_cost``). Returns the optimal policy for the best weights found.
+    ``optimizer="dca"`` (default) minimises the regularised, scale-free loss of
+    :mod:`learning.margin` (convex here: solved exactly by cutting planes), with its
+    regulariser ``rho`` chosen from the demonstrations (action agreement along a path) unless
+    given; ``expert_scale`` ("occupancy", "none" or a number, as for
+    :func:`learning.maxent_irl`) rescales v_hat to the occupancy's mass, since Eq. 13 stops at
+    the demonstrations' horizon. ``optimizer="subgradient"`` is the paper's Eq. 10, for reproductions and timings,
+    with its options: slack power ``q`` in {1, 2}; regulariser ``lam``; step size ``step``
+    with ``schedule`` 'sqrt' (step/sqrt(t)), 'harmonic' (step/t), 'constant', or 'polyak'
+    (length step * loss / |g|); ``normalize`` divides the subgradient by its norm;
+    ``iterations`` caps the loop; ``w0`` starts it. ``unvisited_cost`` is the deviation cost
+    l on states the expert never visited (0 by default, see ``deviation_cost``). Returns the
+    optimal policy for the weights found and a :class:`learning.trust.Trust` in ``.trust``
+    (a :class:`learning.TrustWarning` when the policy disagrees with the demonstrations).
     """
     trajs = mdp.check_demonstrations(demos)
     v_hat = monte_carlo_feature_expectations(mdp, trajs)
+    _check_optimizer(optimizer)
+    if optimizer == "dca":
+        # Eq. 13 stops at the demonstrations' horizon, so its mass is below the occupancy's
+        # 1 / (1 - gamma); unscaled, every direction that lowers all counts "beats" the expert.
+        from .maxent import expert_counts_from_demonstrations
+
+        v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, expert_scale)
+        return _learn_dca(mdp, trajs, expert_set="monte-carlo", rho=rho, beta=0.0, unvisited_cost=unvisited_cost,
+                          name="monte_carlo_mmp", v_hat=v_hat)
 
     def factory():
         def expert_term(w, state):
@@ -146,22 +202,35 @@ def mmp(
 
 
 def bootstrapped_mmp(
-    mdp: MDP, demos, *, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
+    mdp: MDP, demos, *, optimizer: str = "dca", expert_set: str = "hard", beta: float = 1.0,
+    rho: float | None = None, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
     iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float = 0.0,
     initial=None,
 ) -> LearnerResult:
-    """Analytically bootstrapped MMP (Eq. 17 with the subgradient of section 5.2).
+    """Analytically bootstrapped MMP (Eq. 17).
 
     The expert's value is that of the best policy under w that agrees with the expert's
-    empirical actions on the demonstrated states (the set G_piE of Eq. 18), found by exact
-    policy iteration with those states fixed, warm-started between iterations. Options as
-    for ``mmp``, plus ``initial``: the start distribution both values of Eq. 17 are taken
-    from (None: the model's alpha; "demonstrations": the demonstrations' first states, see
+    empirical actions on the demonstrated states (the set G_piE of Eq. 18). By default
+    (``optimizer="dca"``, see :mod:`learning.margin`) Eq. 17 is minimised as a difference of
+    convex functions with a regulariser ``rho`` chosen from the demonstrations;
+    ``expert_set="hard"`` (default) is Eq. 18 as written, ``expert_set="soft"`` lets the
+    expert-side policy overrule a demonstrated action at a cost of ``beta`` per step (the
+    margin's own unit), which bounds the loss when the demonstrated actions are not optimal
+    in the model under any reward (on 16x16 gridworlds with 30% of the demonstrated actions
+    replaced at random it did worse than the hard set, so it is not the default).
+    ``optimizer="subgradient"`` is the paper's section 5.2 (hard set,
+    exact policy iteration with the demonstrated states fixed), options as for ``mmp``.
+    ``initial``: the start distribution both values of Eq. 17 are taken from (None: the
+    model's alpha; "demonstrations": the demonstrations' first states, see
     :func:`learning.mdp.with_initial`).
     """
     mdp = with_initial(mdp, demos, initial)
     trajs = mdp.check_demonstrations(demos)
     fixed = expert_fixed(mdp, trajs)
+    _check_optimizer(optimizer)
+    if optimizer == "dca":
+        return _learn_dca(mdp, trajs, expert_set=expert_set, rho=rho, beta=beta, unvisited_cost=unvisited_cost,
+                          name="bootstrapped_mmp", fixed=fixed)
 
     def factory():
         def expert_term(w, state):
@@ -174,3 +243,8 @@ def bootstrapped_mmp(
 
     return _learn(mdp, trajs, factory, q=q, lam=lam, step=step, schedule=schedule, iterations=iterations,
                   normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="bootstrapped_mmp")
+
+
+def _check_optimizer(optimizer: str) -> None:
+    if optimizer not in OPTIMIZERS:
+        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")

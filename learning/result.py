@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .trust import Trust
+
 
 @dataclass
 class LearnerResult:
@@ -13,7 +15,9 @@ class LearnerResult:
 
     ``policy`` (S, A) row-stochastic; ``weights`` (k,) learned reward weights or None (LPAL
     learns no reward); ``iterations``; ``objective`` the history of the objective (loss for
-    MMP, margin for LPAL); ``seconds`` wall time; ``info`` learner-specific diagnostics.
+    MMP, margin for LPAL); ``seconds`` wall time; ``info`` learner-specific diagnostics; ``trust`` the learner's
+    self-check (objective reached, convergence, agreement with the demonstrations, see
+    :mod:`learning.trust`), None for learners that do not make one.
     """
 
     policy: np.ndarray
@@ -22,3 +26,13 @@ class LearnerResult:
     objective: list[float] = field(default_factory=list)
     seconds: float = 0.0
     info: dict = field(default_factory=dict)
+    trust: Trust | None = None
+
+    @property
+    def agreement(self) -> float | None:
+        """Share of demonstrated actions the policy takes (see :class:`learning.trust.Trust`)."""
+        return None if self.trust is None else self.trust.agreement
+
+    @property
+    def converged(self) -> bool | None:
+        return None if self.trust is None else self.trust.converged

@@ -200,12 +200,14 @@ def test_bootstrapped_mmp_near_expert_on_8x8():
 
 
 def test_bootstrapped_mmp_beats_monte_carlo_mmp_on_16x16():
+    """The paper's claim, for the paper's algorithms (Eq. 10, Eq. 13 unscaled)."""
     boot, mc = [], []
     for seed in range(2):
         d, pE, demos = expert_demos(16, 16, seed)
         e = average_reward(d.mdp, pE, d.weights, 50)
-        boot.append(average_reward(d.mdp, bootstrapped_mmp(d.mdp, demos).policy, d.weights, 50) / e)
-        mc.append(average_reward(d.mdp, mmp(d.mdp, demos).policy, d.weights, 50) / e)
+        boot.append(average_reward(d.mdp, bootstrapped_mmp(d.mdp, demos, optimizer="subgradient").policy,
+                                   d.weights, 50) / e)
+        mc.append(average_reward(d.mdp, mmp(d.mdp, demos, optimizer="subgradient").policy, d.weights, 50) / e)
     assert np.mean(boot) >= 0.95
     assert np.mean(mc) < np.mean(boot) - 0.2
 
@@ -306,14 +308,14 @@ def test_polyak_schedule_is_invariant_to_the_feature_scale():
     # The loss of Eq. 17 is unchanged by (F, w) -> (c F, w / c); the Polyak step (loss / |g|)
     # follows that scale, so the learned weights scale by 1 / c and the policy is the same.
     d, pE, demos = expert_demos(8, 4, 0)
-    base = bootstrapped_mmp(d.mdp, demos, schedule="polyak")
-    small = bootstrapped_mmp(_scaled(d.mdp, 1e-3), demos, schedule="polyak")
+    base = bootstrapped_mmp(d.mdp, demos, optimizer="subgradient", schedule="polyak")
+    small = bootstrapped_mmp(_scaled(d.mdp, 1e-3), demos, optimizer="subgradient", schedule="polyak")
     np.testing.assert_allclose(small.weights, 1e3 * base.weights, rtol=1e-6)
     np.testing.assert_array_equal(small.policy, base.policy)
     e = average_reward(d.mdp, pE, d.weights, 50)
     assert average_reward(d.mdp, base.policy, d.weights, 50) / e >= 0.95
     # a fixed step is not scale-free: its weights stay within the radius its steps can reach
-    fixed = bootstrapped_mmp(_scaled(d.mdp, 1e-3), demos)
+    fixed = bootstrapped_mmp(_scaled(d.mdp, 1e-3), demos, optimizer="subgradient")
     assert np.linalg.norm(fixed.weights) < 10 * 2 * np.sqrt(50) < np.linalg.norm(small.weights)
 
 

@@ -1,0 +1,290 @@
+"""MMP's loss (Eqs. 8 and 17) made well-posed and minimised with no step constant.
+
+In normalised weights u = s_F w (s_F the largest |f_i(s, a)|, so the reward per step is
+at most |u|_1) and per-step units (values divided by H = 1 / (1 - gamma), the occupancy's
+mass) the learners minimise
+
+    J(u) = rho/2 |u|^2 + [ max_{mu in G} (u F' + l) mu / H  -  V_E(u) / H ]^+        (Eqs. 8, 17)
+
+with the margin l of Eq. 9 (1 per deviating action on a demonstrated state) and the
+expert's value V_E(u):
+
+* ``"monte-carlo"``: u . v_hat (Eq. 13). J is convex.
+* ``"hard"``: max_{mu in G_piE} u F' mu, the best policy taking the demonstrated actions
+  (Eqs. 17-18).
+* ``"soft"``: max_{mu in G} (u F' - beta l) mu, the best policy that may overrule a
+  demonstrated action at a cost of ``beta`` per step. When the demonstrated actions are not
+  optimal in the model under any reward (continuous demonstrations discretised), the hard
+  set makes the loss grow linearly with |u| along every direction, the true one included;
+  the soft set bounds the loss at (1 + beta) per demonstrated step.
+
+Without rho the loss has no finite minimiser (it keeps falling as |u| grows along a
+separating direction), which is why the subgradient method of Eq. 10 needs a step scale.
+Here the convex part, max_mu (u F' + l) mu, is the maximum of the linear functions given by
+deterministic policies, handled by cutting planes (one exact plan adds the most violated
+policy; the restricted problem is a (k+1)-variable QP solved by Clarabel). The expert side
+of Eq. 17 is convex too, so J is a difference of convex functions; DCA linearises it at the
+current u (its gradient is the counts of the current best expert-consistent policy),
+minimises the convex majoriser and repeats, so J falls monotonically.
+
+rho is not a scale guess left to the user: :func:`fit` follows the path rho = 1, 0.1, ...,
+1e-6 (warm-started, cutting planes shared) and keeps the rho whose greedy policy agrees
+best with the demonstrated actions, preferring the larger rho on ties; it stops early once
+every demonstrated action is reproduced or three smaller rho in a row did not help.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from .mdp import MDP, FixedRows
+from .planning import Plan, solve
+from .trust import q_agreement
+
+EXPERT_SETS = ("monte-carlo", "hard", "soft")
+RHO_PATH = tuple(10.0 ** -np.arange(0, 7))
+# The path stops once this many smaller rho in a row have not improved the agreement.
+_PATIENCE = 3
+
+
+@dataclass
+class MarginProblem:
+    """The data of J: the normalised model pieces and the expert side."""
+
+    mdp: MDP
+    demos: list
+    l: np.ndarray  # (S*A,) margin of Eq. 9
+    expert_set: str
+    scale: float  # s_F
+    fixed: FixedRows | None = None  # hard set
+    beta: float = 1.0  # soft set
+    v_hat: np.ndarray | None = None  # Monte Carlo counts (per step, normalised features)
+    tol: float = 1e-6  # per step, in units of the margin
+    plans: int = 0
+    # cutting planes: per-step feature counts and margins of deterministic policies
+    phis: list = field(default_factory=list)
+    margins: list = field(default_factory=list)
+    idle: list = field(default_factory=list)
+    _aug: Plan | None = None
+    _exp: Plan | None = None
+
+    @property
+    def horizon(self) -> float:
+        return 1.0 / (1.0 - self.mdp.gamma)
+
+    def reward(self, u: np.ndarray) -> np.ndarray:
+        """u F' as a reward vector (S*A,)."""
+        return np.asarray(self.mdp.F @ (u / self.scale)).ravel()
+
+    def counts(self, plan: Plan) -> tuple[np.ndarray, np.ndarray]:
+        """(per-step normalised feature counts, occupancy (S*A,)) of a plan's policy."""
+        mu = plan.occupancy(self.mdp).reshape(-1)
+        phi = np.asarray(self.mdp.F.T @ mu).ravel() / (self.scale * self.horizon)
+        return phi, mu
+
+    def augmented(self, u: np.ndarray) -> tuple[float, np.ndarray, float]:
+        """max_mu (u F' + l) mu / H: (value, counts, margin) of the loss-augmented plan."""
+        self._aug = solve(self.mdp, self.reward(u) + self.l, init=self._aug)
+        self.plans += 1
+        phi, mu = self.counts(self._aug)
+        return self._aug.value / self.horizon, phi, float(self.l @ mu) / self.horizon
+
+    def expert(self, u: np.ndarray) -> tuple[float, np.ndarray, float]:
+        """V_E(u) / H and its linearisation: (value, gradient v, offset c) with V_E >= u.v + c."""
+        if self.expert_set == "monte-carlo":
+            return float(u @ self.v_hat), self.v_hat, 0.0
+        if self.expert_set == "hard":
+            self._exp = solve(self.mdp, self.reward(u), fixed=self.fixed, init=self._exp)
+            self.plans += 1
+            phi, _ = self.counts(self._exp)
+            return self._exp.value / self.horizon, phi, 0.0
+        self._exp = solve(self.mdp, self.reward(u) - self.beta * self.l, init=self._exp)
+        self.plans += 1
+        phi, mu = self.counts(self._exp)
+        return self._exp.value / self.horizon, phi, -self.beta * float(self.l @ mu) / self.horizon
+
+    def objective(self, u: np.ndarray, rho: float) -> tuple[float, float, tuple]:
+        """(J(u), hinge, expert linearisation) exactly, adding the augmented plan as a cut."""
+        f, phi, m = self.augmented(u)
+        self._add_cut(phi, m)
+        vE, v, c = self.expert(u)
+        hinge = max(f - vE, 0.0)
+        return 0.5 * rho * float(u @ u) + hinge, hinge, (v, c)
+
+    def _add_cut(self, phi: np.ndarray, margin: float) -> None:
+        for p, m in zip(self.phis, self.margins):
+            if abs(m - margin) <= 1e-12 and np.allclose(p, phi, rtol=0.0, atol=1e-12):
+                return
+        self.phis.append(phi)
+        self.margins.append(margin)
+        self.idle.append(0)
+
+    def prune(self, z: np.ndarray) -> None:
+        """Count the QPs each cut sat idle in and drop the long-idle ones."""
+        active = z > _PRUNE_SHARE * max(float(z.sum()), 1e-300)
+        self.idle = [0 if a else n + 1 for n, a in zip(self.idle, active)]
+        keep = [i for i, n in enumerate(self.idle) if n < _PRUNE_AFTER]
+        if len(keep) < len(self.idle):
+            self.phis = [self.phis[i] for i in keep]
+            self.margins = [self.margins[i] for i in keep]
+            self.idle = [self.idle[i] for i in keep]
+
+
+def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: float) -> tuple[np.ndarray, np.ndarray]:
+    """argmin_u rho/2 |u|^2 + max(0, max_j u.(phi_j - v) + L_j - c), by Clarabel.
+
+    Returns (u, the cuts' dual weights)."""
+    m, k = phis.shape
+    # x = (u, xi): minimise 1/2 x'Px + q'x subject to A x <= b
+    P = sp.csc_matrix(sp.diags(np.r_[np.full(k, rho), 0.0]))
+    q = np.r_[np.zeros(k), 1.0]
+    A = sp.csc_matrix(np.vstack([np.hstack([phis - v, -np.ones((m, 1))]), np.r_[np.zeros(k), -1.0][None, :]]))
+    b = np.r_[c - margins, 0.0]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
+        from .lpal import SolverError
+
+        raise SolverError(f"MMP cutting-plane QP failed: Clarabel status {sol.status}")
+    return np.asarray(sol.x[:k]), np.asarray(sol.z[:m])
+
+
+# Cuts whose dual weight stays below this share for _PRUNE_AFTER QPs in a row are dropped:
+# the restricted QP stays small (its cost grows with the cuts times k) and a dropped cut
+# comes back from the plan if it is needed again.
+_PRUNE_SHARE = 1e-6
+_PRUNE_AFTER = 5
+
+
+def _convex_step(prob: MarginProblem, u: np.ndarray, rho: float, lin: tuple, max_cuts: int) -> tuple[np.ndarray, bool]:
+    """Minimise the convex majoriser (expert side linearised as u.v + c) by cutting planes."""
+    v, c = lin
+    for _ in range(max_cuts):
+        phis, margins = np.array(prob.phis), np.array(prob.margins)
+        u_new, z = _qp(phis, margins, v, c, rho)
+        prob.prune(z)
+        model = float(np.max(phis @ u_new + margins))
+        f, phi, m = prob.augmented(u_new)
+        u = u_new
+        if f <= model + prob.tol:
+            return u, True
+        prob._add_cut(phi, m)
+    return u, False
+
+
+def minimise(prob: MarginProblem, u0: np.ndarray, rho: float, *, max_dca: int = 50, max_cuts: int = 200
+             ) -> tuple[np.ndarray, list[float], bool]:
+    """DCA on J at one rho from u0: returns (u, objective history, converged). J never rises:
+    each step minimises a majoriser that touches J at the current point."""
+    u = np.asarray(u0, dtype=float)
+    J, _, lin = prob.objective(u, rho)
+    history = [J]
+    converged = False
+    for _ in range(max_dca):
+        u_new, inner_ok = _convex_step(prob, u, rho, lin, max_cuts)
+        J_new, _, lin_new = prob.objective(u_new, rho)
+        if J_new > J - prob.tol * max(1.0, abs(J)):
+            # no further descent: the majoriser's minimiser is (to tolerance) the current point
+            if J_new < J:
+                u, J = u_new, J_new
+                history.append(J)
+            converged = inner_ok
+            break
+        u, J, lin = u_new, J_new, lin_new
+        history.append(J)
+        if prob.expert_set == "monte-carlo":  # convex: one exact step is the optimum
+            converged = inner_ok
+            break
+    return u, history, converged
+
+
+@dataclass
+class Fit:
+    """What :func:`fit` found: weights ``w`` (original units), chosen ``rho``, the objective
+    history along the path, convergence at the chosen rho, the agreement of each rho tried."""
+
+    w: np.ndarray
+    u: np.ndarray
+    rho: float
+    history: list
+    converged: bool
+    path: list
+    plans: int
+
+
+def _start(prob: MarginProblem) -> tuple:
+    """The expert side's linearisation at u = 0 with no tie-breaking bias: every policy that
+    follows the demonstrations on S^E is optimal there, so the one uniform elsewhere (whose
+    counts are a valid subgradient) is used rather than whichever action index wins a tie."""
+    if prob.expert_set == "monte-carlo":
+        return prob.v_hat, 0.0
+    mdp = prob.mdp
+    from .mdp import expert_fixed
+    from .planning import occupancy
+
+    pi = np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)
+    fx = expert_fixed(mdp, prob.demos)
+    pi[fx.states] = fx.rows
+    mu = occupancy(mdp, pi).reshape(-1)
+    phi = np.asarray(mdp.F.T @ mu).ravel() / (prob.scale * prob.horizon)
+    c = 0.0 if prob.expert_set == "hard" else -prob.beta * float(prob.l @ mu) / prob.horizon
+    return phi, c
+
+
+def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca: int = 50) -> Fit:
+    """Minimise J along the rho path (or at the given ``rho``) and pick rho by action agreement."""
+    path_rhos = (float(rho),) if rho is not None else tuple(float(r) for r in rhos)
+    if any(r <= 0 for r in path_rhos):
+        raise ValueError(f"rho must be > 0, got {path_rhos}")
+    k = prob.mdp.n_features
+    f0, phi0, m0 = prob.augmented(np.zeros(k))
+    prob._add_cut(phi0, m0)
+    # first point: the convex step from u = 0 with the unbiased start linearisation
+    u, _ = _convex_step(prob, np.zeros(k), path_rhos[0], _start(prob), 200)
+    best = None
+    path = []
+    history: list[float] = []
+    s, a = None, None
+    for r in path_rhos:
+        u, hist, ok = minimise(prob, u, r, max_dca=max_dca)
+        history.extend(hist)
+        greedy = solve(prob.mdp, prob.reward(u))
+        prob.plans += 1
+        agree, ties = q_agreement(prob.mdp, prob.demos, greedy.Q)
+        path.append({"rho": r, "objective": hist[-1], "agreement": agree, "ties": ties, "converged": ok})
+        if best is None or agree > best[0] + 1e-12:
+            best = (agree, r, u.copy(), ok)
+            best_at = len(path) - 1
+        if agree >= _max_agreement(prob) - 1e-12 or (len(path) - 1 - best_at) >= _PATIENCE:
+            break
+    agree, r, u, ok = best
+    return Fit(w=u / prob.scale, u=u, rho=r, history=history, converged=ok, path=path, plans=prob.plans)
+
+
+def _max_agreement(prob: MarginProblem) -> float:
+    """The best agreement any deterministic policy can reach: the most frequent action's
+    share in every demonstrated state."""
+    if not hasattr(prob, "_max_agree"):
+        from .mdp import empirical_policy
+
+        pi, visited = empirical_policy(prob.mdp, prob.demos)
+        trajs = prob.mdp.check_demonstrations(prob.demos)
+        counts = np.zeros(prob.mdp.n_states)
+        for arr in trajs:
+            np.add.at(counts, arr[:, 0], 1.0)
+        prob._max_agree = float((pi.max(axis=1) * counts).sum() / counts.sum())
+    return prob._max_agree
+
+
+def feature_scale(mdp: MDP) -> float:
+    """s_F = max |f_i(s, a)|; ValueError if every feature is zero (no reward to learn)."""
+    data = mdp.F.data
+    s = float(np.abs(data).max()) if data.size else 0.0
+    if s == 0.0:
+        raise ValueError("every feature is zero: no reward direction can be learned")
+    return s

@@ -1,0 +1,108 @@
+"""MMP's step-free optimiser, the trust report, and sign-free LPAL."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from learning import (MDP, TrustWarning, average_reward, bootstrapped_lpal, bootstrapped_mmp, lpal, mmp, plan,
+                      sample_trajectories)
+from learning import margin
+from learning.domains import gridworld
+from learning.mdp import expert_fixed
+from learning.mmp import deviation_cost
+
+
+def _demos(size, regions, seed, n=10, horizon=50, weights=None):
+    d = gridworld(size, regions, seed=seed)
+    w = d.weights if weights is None else weights(d.weights)
+    pE = plan(d.mdp, w)
+    return d, w, pE, sample_trajectories(d.mdp, pE, n, horizon, seed=seed + 1000)
+
+
+def _scaled(mdp, c):
+    return MDP(mdp.T, mdp.F * c, mdp.initial, mdp.gamma, n_actions=mdp.n_actions)
+
+
+def test_dca_bootstrapped_mmp_reaches_the_expert_and_is_scale_free():
+    d, w, pE, demos = _demos(8, 4, 0)
+    base = bootstrapped_mmp(d.mdp, demos)
+    small = bootstrapped_mmp(_scaled(d.mdp, 1e-3), demos)
+    np.testing.assert_allclose(small.weights, 1e3 * base.weights, rtol=1e-4, atol=1e-8)
+    np.testing.assert_array_equal(small.policy, base.policy)
+    e = average_reward(d.mdp, pE, w, 50)
+    assert average_reward(d.mdp, base.policy, w, 50) / e >= 0.99
+    assert base.info["optimizer"] == "dca" and base.trust.trusted and base.converged
+    assert base.trust.expert_set_regret == pytest.approx(0.0, abs=1e-6)
+
+
+def test_dca_objective_falls_monotonically_at_fixed_rho():
+    d, w, pE, demos = _demos(8, 4, 1)
+    prob = margin.MarginProblem(mdp=d.mdp, demos=demos, l=deviation_cost(d.mdp, demos).reshape(-1),
+                                expert_set="hard", scale=margin.feature_scale(d.mdp),
+                                fixed=expert_fixed(d.mdp, demos))
+    prob._add_cut(*prob.augmented(np.zeros(4))[1:])
+    # start from a poor point: the negated true direction
+    u, history, converged = margin.minimise(prob, -5.0 * w, 1e-3)
+    assert len(history) >= 2 and converged
+    assert np.all(np.diff(history) <= 1e-9)
+    J0 = prob.objective(-5.0 * w, 1e-3)[0]
+    assert history[-1] < J0
+
+
+def test_monte_carlo_mmp_never_returns_zero_weights_at_horizon_100():
+    d, w, pE, demos = _demos(16, 16, 0, horizon=100)
+    res = mmp(d.mdp, demos)
+    assert np.linalg.norm(res.weights) > 0 and not res.trust.degenerate
+    assert average_reward(d.mdp, res.policy, w, 100) / average_reward(d.mdp, pE, w, 100) >= 0.95
+
+
+def test_random_demonstrations_raise_a_trust_warning():
+    d = gridworld(8, 4, seed=2)
+    rng = np.random.default_rng(0)
+    demos = [[(int(s), int(rng.integers(4))) for s in rng.integers(0, 64, 30)] for _ in range(5)]
+    with pytest.warns(TrustWarning, match="demonstrated actions"):
+        res = bootstrapped_mmp(d.mdp, demos)
+    assert not res.trust.trusted and res.trust.agreement < 0.5
+
+
+def test_expert_demonstrations_raise_no_warning():
+    d, w, pE, demos = _demos(8, 4, 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TrustWarning)
+        for fn in (bootstrapped_mmp, mmp, bootstrapped_lpal):
+            assert fn(d.mdp, demos).trust.agreement >= 0.5
+
+
+def test_subgradient_option_is_the_papers_method():
+    d, w, pE, demos = _demos(8, 4, 0)
+    res = bootstrapped_mmp(d.mdp, demos, optimizer="subgradient", iterations=7)
+    assert res.info["optimizer"] == "subgradient" and res.iterations == 7 and len(res.objective) == 7
+    with pytest.raises(ValueError, match="optimizer"):
+        mmp(d.mdp, demos, optimizer="adam")
+    with pytest.raises(ValueError, match="expert_set"):
+        bootstrapped_mmp(d.mdp, demos, expert_set="fuzzy")
+
+
+def _negate_largest(weights):
+    w = weights.copy()
+    w[np.argmax(w)] *= -1
+    w[0] = -abs(w[0])
+    return w
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sign_free_lpal_learns_a_negative_true_weight(seed):
+    d, w, pE, demos = _demos(8, 4, seed, weights=_negate_largest)
+    assert np.any(w < 0)
+    uniform = np.full((d.mdp.n_states, 4), 0.25)
+    e, rnd = average_reward(d.mdp, pE, w, 50), average_reward(d.mdp, uniform, w, 50)
+
+    def score(res):  # 0 = a uniformly random policy, 1 = the expert
+        return (average_reward(d.mdp, res.policy, w, 50) - rnd) / (e - rnd)
+
+    assert score(lpal(d.mdp, demos, signs="free")) >= 0.9
+    # the simplex game chases the penalised feature as well
+    assert score(lpal(d.mdp, demos)) < 0.5
+    with pytest.raises(ValueError, match="signs"):
+        lpal(d.mdp, demos, signs="positive")
