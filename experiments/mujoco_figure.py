@@ -203,9 +203,8 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
         "per step is total reward over steps, so a finishing episode scores (5 (T - 1) + 200) / T. Learned tables "
         "are sampled, so LPAL's stochastic policies (Eq. 12) run as learned.",
         "* The paper's \"off-roads per step\" is our wall contacts per step (sim's reward-0 event).",
-        "* MMP runs with a constant normalised step of 1000 (`experiments.race_methods.MMP_OPTIONS`): with the "
-        "learners' default step (10 / sqrt(t)) the subgradient cannot reach the weight scale at which the margin "
-        "loss of Eqs. 8/17 is small, and stops at weights that reward wall contacts.",
+        "* MMP runs with the learners' defaults: cutting planes and DCA on the regularised loss of Eqs. 8/17, "
+        "the regulariser chosen by agreement with the demonstrated actions (`learning.margin`); no step constant.",
         "* Demonstrations are the expert's MuJoCo episodes cut to the paper's 20 steps (racetrack 1). The expert's "
         f"MuJoCo lap takes {expert['steps_to_finish']:.0f} steps, so a demonstration stops before the finish: the "
         "finish feature is never demonstrated (`apprentice race` demonstrates whole episodes instead).",
@@ -245,8 +244,6 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                    "feature does not require hitting walls.")
     out.append("* Neither MMP variant improves monotonically with n, and the two are within a seed's spread of each "
                "other.")
-    from experiments.race_methods import MMP_OPTIONS
-
     for key, label in (("bootstrapped_mmp", "bootstrapped MMP"), ("monte_carlo_mmp", "Monte Carlo MMP")):
         runs = [r for r in rows if r["method"] == key]
         stuck = [r for r in runs if r["weights"] and not any(float(x) for x in r["weights"].split())]
@@ -258,11 +255,7 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                            "none of them returned w = 0.")
                 continue
             out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
-                       f"{both} of them returned w = 0, the subgradient's start: none of its "
-                       f"{MMP_OPTIONS['iterations']} constant steps of {MMP_OPTIONS['step']:g} found a lower loss "
-                       f"(Eq. {'17' if key.startswith('boot') else '8'}) than w = 0, and the greedy policy of w = 0 "
-                       "stands still. That is the fixed step size of the subgradient method failing, not the loss "
-                       "preferring w = 0 (learning.mmp's schedule='polyak' finds lower losses on the runs we checked).")
+                       f"{both} of them returned w = 0, whose greedy policy stands still.")
     return out
 
 

@@ -104,25 +104,10 @@ def _lpal_on(name: str):
     return run
 
 
-# Subgradient options of the MMP learners on the racetrack. The defaults (unit step, 1/sqrt(t))
-# suit the gridworld's [0, 1] rewards; here the margin must beat deviation costs with weights of
-# order 100 (the true weights are 5 and 200), so each MMP variant takes the best of a small grid
-# (defaults; step 10 / 30 constant; step 100 / sqrt with 30 / 50 iterations), tuned on one
-# trajectory with seeds 100-102 of both tracks, seeds the experiments do not use.
-MMP_OPTIONS: dict[str, dict] = {
-    "monte_carlo_mmp": {"step": 10.0, "schedule": "constant", "iterations": 50},  # tuning: 0.991 of expert
-    "bootstrapped_mmp": {"step": 30.0, "schedule": "constant", "iterations": 30},  # tuning: 0.886 of expert
-}
-MMP_OPTIONS_NOTE = (
-    "MMP subgradient options (tuned on seeds 100-102, one trajectory, both tracks): Monte Carlo MMP "
-    "step 10 constant, 50 iterations (0.991 of the expert in tuning); bootstrapped MMP step 30 constant, 30 iterations (0.886)."
-)
-
-
 def _learner(fn_name: str, key: str | None = None, **extra):
     def run(d, demos, expert, cache):
         fn = getattr(learning, fn_name)
-        result, seconds = _timed(fn, d.mdp, demos, **(MMP_OPTIONS.get(key, {}) if key else {}), **extra)
+        result, seconds = _timed(fn, d.mdp, demos, **extra)
         return result.policy, seconds
     return run
 
@@ -225,7 +210,7 @@ def paper_seconds(method: str, track: str) -> float | None:
 
 def _cache_file(cache_dir: Path, group) -> Path:
     figure, track, seed, n, n_max = group
-    options = json.dumps([MMP_OPTIONS, BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [], sort_keys=True)
+    options = json.dumps(["mmp-dca", BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [], sort_keys=True)
     options += json.dumps(RESTART, sort_keys=True)
     tag = hashlib.sha1(options.encode()).hexdigest()[:8]
     return cache_dir / figure / f"{track}-seed{seed}-n{n}-of{n_max}-{tag}.json"

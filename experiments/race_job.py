@@ -17,6 +17,8 @@ Stages (each with a progress bar; a summary table at the end):
 
 from __future__ import annotations
 
+import warnings
+
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -237,11 +239,18 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
             with stages.stage("learn", len(learners)) as st:
                 for slot, m in learners:
                     t0, c0 = time.perf_counter(), time.process_time()
-                    policy, weights = m.run(mdp, demos, ctx)
+                    with warnings.catch_warnings(record=True) as caught:
+                        warnings.simplefilter("always", learning.TrustWarning)
+                        policy, weights = m.run(mdp, demos, ctx)
+                    untrusted = [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)]
+                    for w in caught:
+                        if not issubclass(w.category, learning.TrustWarning):
+                            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
                     learn_info[slot] = {"method": m.name, "key": m.key, "label": m.label,
                                         "learn_seconds": time.perf_counter() - t0,
                                         "learn_cpu_seconds": time.process_time() - c0,
-                                        "weights": None if weights is None else [float(w) for w in weights]}
+                                        "weights": None if weights is None else [float(w) for w in weights],
+                                        "trust_warnings": untrusted}
                     policies[slot] = policy
                     st.advance()
 
@@ -266,6 +275,10 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
     if cfg.compare and chosen.key == COMPARED:
         results[COMPARED] = results["learned"]  # the chosen method is the comparison: same keys, one run
     env.close()
+    for slot in order[1:]:
+        if slot in results:
+            results[slot]["trust_warnings"] = results[slot].get("trust_warnings", []) + race_check(
+                results[slot], results["expert"])
     results["diagnosis"] = diagnose(results, order)
     results["stages"] = stages.seconds
     results["rrd"] = str(rrd)
@@ -275,6 +288,25 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
     atomic_write_text(out, json.dumps(results, indent=2, sort_keys=False, default=float) + "\n")
     results["results_path"] = str(out)
     return results
+
+
+# A learned table is flagged when it finishes fewer of its MuJoCo episodes than this while the
+# expert finishes at least this many, or earns less than RACE_REWARD_SHARE of the expert's
+# reward per step (episode noise stays within a few per cent on 10 episodes).
+RACE_FINISH_RATE = 0.99
+RACE_REWARD_SHARE = 0.95
+
+
+def race_check(learned: dict, expert: dict) -> list[str]:
+    """Why a learned table's MuJoCo run is not to be trusted, measured against the expert's."""
+    out = []
+    if learned["finish_rate"] < RACE_FINISH_RATE <= expert["finish_rate"]:
+        out.append(f"the learned table finishes {learned['finish_rate']:.0%} of its MuJoCo episodes, "
+                   f"the expert {expert['finish_rate']:.0%}")
+    if learned["reward_per_step"] < RACE_REWARD_SHARE * expert["reward_per_step"]:
+        out.append(f"it earns {learned['reward_per_step']:.2f} reward per step, below {RACE_REWARD_SHARE:.0%} of "
+                   f"the expert's {expert['reward_per_step']:.2f}")
+    return out
 
 
 def _evaluate(cfg: RaceConfig, env, domain, order, policies, measured, learn_info, results, stage) -> None:

@@ -5,18 +5,9 @@ the learned reward weights: the IRL learners of issues 2 and 7 (MMP, LPAL, MaxEn
 each Monte Carlo or bootstrapped), the policy generalisers of issue 3 alone, and LPAL on
 the exact feature counts of a generalised policy (section 7.2, ``lpal+<generaliser>``).
 
-MMP options on the MuJoCo model (:data:`MMP_OPTIONS`)
-    MMP's loss (Eqs. 8, 17) compares values in reward units with a margin of 1 per
-    deviating action, so its minimiser has a scale: on the estimated racetrack the value
-    differences between actions are small next to that margin unless the weights are
-    large (the loss at ``c (5, 0, 200)`` keeps falling up to ``|w|`` ~ 1000), while the
-    learners' default steps (10 / sqrt(t), normalised, 50 iterations) cannot leave a ball of
-    radius ~140 and stop in a local minimum that rewards wall contacts. A constant
-    normalised step of 1000 explores the scale the loss needs; the best iterate is kept.
-    20 iterations instead of 50: on three racetrack-1 demonstrations the learned policy's
-    reward per step in the model moved by at most 0.09 (12.14 -> 12.05; the expert's is
-    12.14), at 40% of the cost (bootstrapped MMP plans twice per iteration, ~0.3 s CPU each).
-    The same options go to Monte Carlo and bootstrapped MMP, so the comparison stays fair.
+The MMP learners run with their defaults: their optimiser needs no step constant and
+    chooses its regulariser from the demonstrations (see :mod:`learning.margin`), so the same
+    call serves every domain.
 """
 
 from __future__ import annotations
@@ -28,9 +19,6 @@ import numpy as np
 
 import learning
 from learning import MDP
-
-MMP_OPTIONS: dict = {"step": 1000.0, "schedule": "constant", "iterations": 20}
-
 
 @dataclass(frozen=True)
 class Context:
@@ -84,8 +72,8 @@ def _lpal_on(generalise: Callable) -> Callable:
 
 def _methods() -> dict[str, Method]:
     out = [
-        Method("bootstrapped-mmp", "bootstrapped_mmp", "bootstrapped MMP", _irl("bootstrapped_mmp", **MMP_OPTIONS)),
-        Method("mmp", "monte_carlo_mmp", "Monte Carlo MMP", _irl("mmp", **MMP_OPTIONS)),
+        Method("bootstrapped-mmp", "bootstrapped_mmp", "bootstrapped MMP", _irl("bootstrapped_mmp")),
+        Method("mmp", "monte_carlo_mmp", "Monte Carlo MMP", _irl("mmp")),
         Method("lpal", "monte_carlo_lpal", "Monte Carlo LPAL", _irl("lpal")),
         Method("bootstrapped-lpal", "bootstrapped_lpal", "bootstrapped LPAL", _irl("bootstrapped_lpal")),
         Method("maxent-irl", "maxent_irl", "MaxEnt IRL", _irl("maxent_irl")),

@@ -19,7 +19,7 @@ def summary_table(results: dict[str, Any]) -> Table:
              f"{model['holdout_tv_floor_estimate_mean']:.3f})")
     t = Table(title=title)
     for col in ("policy", "reward/step", "÷expert", "steps", "walls/step", "finished",
-                "V model", "V MuJoCo", "error", "on-policy error", "learn s"):
+                "V model", "V MuJoCo", "error", "on-policy error", "learn s", "trust"):
         t.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
     for slot in ROWS:
         r = results.get(slot)
@@ -32,7 +32,12 @@ def summary_table(results: dict[str, Any]) -> Table:
             f"{r['predicted_value']:.1f}", f"{r['measured_value']:.1f}±{r['measured_value_se']:.1f}",
             f"{r['value_error']:+.1%}", f"{r.get('on_policy_value_error', float('nan')):+.1%}",
             f"{r['learn_seconds']:.1f}" if "learn_seconds" in r else "",
+            "" if slot == "expert" else ("WARNING" if r.get("trust_warnings") else "ok"),
         )
+    notes = [f"{results[slot].get('method', slot)}: " + "; ".join(results[slot]["trust_warnings"])
+             for slot in ROWS[1:] if results.get(slot, {}).get("trust_warnings")]
+    if notes:
+        t.caption = "WARNING, the learned reward is not to be trusted: " + " | ".join(notes)
     return t
 
 

@@ -1,7 +1,7 @@
 """MMP's loss (Eqs. 8 and 17) made well-posed and minimised with no step constant.
 
-In normalised weights u = s_F w (s_F the largest |f_i(s, a)|, so the reward per step is
-at most |u|_1) and per-step units (values divided by H = 1 / (1 - gamma), the occupancy's
+In normalised weights u_i = s_i w_i (s_i the largest per-step frequency of feature i any
+policy reaches, :func:`feature_scale`) and per-step units (values divided by H = 1 / (1 - gamma), the occupancy's
 mass) the learners minimise
 
     J(u) = rho/2 |u|^2 + [ max_{mu in G} (u F' + l) mu / H  -  V_E(u) / H ]^+        (Eqs. 8, 17)
@@ -59,7 +59,7 @@ class MarginProblem:
     demos: list
     l: np.ndarray  # (S*A,) margin of Eq. 9
     expert_set: str
-    scale: float  # s_F
+    scale: np.ndarray  # s (k,), see feature_scale
     fixed: FixedRows | None = None  # hard set
     beta: float = 1.0  # soft set
     v_hat: np.ndarray | None = None  # Monte Carlo counts (per step, normalised features)
@@ -221,7 +221,7 @@ def _start(prob: MarginProblem) -> tuple:
     """The expert side's linearisation at u = 0 with no tie-breaking bias: every policy that
     follows the demonstrations on S^E is optimal there, so the one uniform elsewhere (whose
     counts are a valid subgradient) is used rather than whichever action index wins a tie."""
-    if prob.expert_set == "monte-carlo":
+    if prob.v_hat is not None:
         return prob.v_hat, 0.0
     mdp = prob.mdp
     from .mdp import expert_fixed
@@ -281,10 +281,26 @@ def _max_agreement(prob: MarginProblem) -> float:
     return prob._max_agree
 
 
-def feature_scale(mdp: MDP) -> float:
-    """s_F = max |f_i(s, a)|; ValueError if every feature is zero (no reward to learn)."""
-    data = mdp.F.data
-    s = float(np.abs(data).max()) if data.size else 0.0
-    if s == 0.0:
+def feature_scale(mdp: MDP) -> np.ndarray:
+    """s (k,): the largest per-step frequency |F_i mu| / H any policy reaches, per feature.
+
+    Dividing feature i by s_i puts every feature on the scale of what a policy can do with
+    it: a rare event (a finish line reached once per lap) then weighs like a frequent one, so
+    one regulariser rho suits them all. Found by k (or 2k, for features of both signs) exact
+    plans. A feature no policy can reach falls back to max |f_i|; ValueError if every
+    feature is zero (no reward to learn).
+    """
+    from .planning import solve_many
+
+    F = mdp.F.toarray() if mdp.n_states * mdp.n_actions * mdp.n_features <= 5e7 else None
+    if F is None:
+        raise ValueError("too many features for feature_scale")
+    peak = np.abs(F).max(axis=0)
+    if not np.any(peak > 0):
         raise ValueError("every feature is zero: no reward direction can be learned")
-    return s
+    signs = [F] + ([-F] if np.any(F < 0) else [])
+    best = np.zeros(mdp.n_features)
+    for G in signs:
+        _, V = solve_many(mdp, G)
+        best = np.maximum(best, np.abs(V @ mdp.initial) * (1.0 - mdp.gamma))
+    return np.where(best > 1e-12 * np.maximum(peak, 1e-300), best, np.where(peak > 0, peak, 1.0))

@@ -229,8 +229,11 @@ def bootstrapped_mmp(
     fixed = expert_fixed(mdp, trajs)
     _check_optimizer(optimizer)
     if optimizer == "dca":
+        from .maxent import expert_counts_from_demonstrations
+
+        v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, "occupancy")
         return _learn_dca(mdp, trajs, expert_set=expert_set, rho=rho, beta=beta, unvisited_cost=unvisited_cost,
-                          name="bootstrapped_mmp", fixed=fixed)
+                          name="bootstrapped_mmp", fixed=fixed, v_hat=v_hat)
 
     def factory():
         def expert_term(w, state):
