@@ -46,7 +46,8 @@ def policy_from_occupancy(mu: np.ndarray) -> np.ndarray:
     return np.where(safe, mu / np.where(safe, total, 1.0), 1.0 / A)
 
 
-SOLVERS = ("auto", "columns", "highs-ipm")
+SOLVERS = ("auto", "columns", "clarabel", "highs-ipm")
+SELECT = ("spread", "solver")
 
 
 def _prefer_columns(n_states: int, n_features: int) -> bool:
@@ -61,11 +62,12 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     """Solve the LP of Eqs. 11 / 20: max nu s.t. nu <= F_i mu - v^E_i for all i, mu in G.
 
     Returns (mu (S, A), nu). ``solver``: ``"columns"`` (column generation over
-    deterministic policies, :mod:`learning.column_generation`), ``"highs-ipm"`` (the whole
-    sparse LP in HiGHS), or ``"auto"`` (the faster of the two for the problem's size, see
-    ``_prefer_columns``; if HiGHS fails on the whole LP, column generation is tried before
-    giving up). Both reach the same optimum; they may return different optimal occupancies
-    when the optimum is not unique.
+    deterministic policies, :mod:`learning.column_generation`), ``"clarabel"`` (the whole
+    sparse LP in Clarabel, :mod:`learning.lpal_clarabel`), ``"highs-ipm"`` (the whole LP in
+    HiGHS, slower), or ``"auto"`` (columns or Clarabel, whichever is faster for the problem's
+    size, see ``_prefer_columns``; if Clarabel fails, column generation is tried before
+    giving up). All reach the same optimum; they may return different optimal occupancies
+    when the optimum is not unique (the learners' ``select="spread"`` picks a unique one).
     """
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
     vE = np.asarray(expert_features, dtype=float)
@@ -78,12 +80,16 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     if solver == "columns" or (solver == "auto" and _prefer_columns(S, k)):
         res = max_margin_columns(mdp, vE)
         return res.mu, res.margin
-    try:
+    if solver == "highs-ipm":
         return _max_margin_lp(mdp, vE)
+    from .lpal_clarabel import max_margin_clarabel
+
+    try:
+        return max_margin_clarabel(mdp, vE)
     except SolverError:
         if solver != "auto":
             raise
-        res = max_margin_columns(mdp, vE)  # e.g. HiGHS's IPM stalls on some 48x48 bootstrapped bounds
+        res = max_margin_columns(mdp, vE)  # a numerically hard LP: the column route is exact
         return res.mu, res.margin
 
 
@@ -123,7 +129,7 @@ def _check_signs(signs: str) -> None:
 
 
 def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None, solver: str = "auto",
-         signs: str = "nonnegative") -> LearnerResult:
+         signs: str = "nonnegative", select: str = "solver") -> LearnerResult:
     """LPAL (Eqs. 11-12): the policy maximising the worst-case feature margin over the expert.
 
     Give either ``demos`` (the expert's counts are then the Monte Carlo estimate of Eq. 13)
@@ -135,6 +141,13 @@ def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None, sol
     negative (a penalty), that policy collects the penalty too and can score below a random
     one. ``signs="free"`` drops the assumption: the game is played over [F, -F]
     (:func:`signed_features`), so the policy's counts must match the expert's from both sides.
+
+    ``select``: which optimal occupancy to return when the optimum is not unique:
+    ``"solver"`` (default) whichever the solver returned; ``"spread"`` the least-norm one on
+    the optimal face, the same whatever the solver (to 1e-5 of the expert's reward between
+    column generation and Clarabel on 16x16 and 48x48 gridworlds), at the cost of one QP
+    over the occupancies (:func:`learning.lpal_clarabel.spread_occupancy`; 1-5 s at those
+    sizes, hence not the default).
     """
     t0 = time.perf_counter()
     if (demos is None) == (expert_features is None):
@@ -152,9 +165,9 @@ def lpal(mdp: MDP, demos=None, *, expert_features: np.ndarray | None = None, sol
         vE = monte_carlo_feature_expectations(mdp, demos)
     if signs == "free":
         vE = np.asarray(vE, dtype=float)
-        result = _max_margin_result(signed_features(mdp), np.r_[vE, -vE], t0, solver)
+        result = _max_margin_result(signed_features(mdp), np.r_[vE, -vE], t0, solver, select)
     else:
-        result = _max_margin_result(mdp, vE, t0, solver)
+        result = _max_margin_result(mdp, vE, t0, solver, select)
     return _with_trust(mdp, demos, result, "monte_carlo_lpal", signs)
 
 
@@ -168,15 +181,23 @@ def _with_trust(mdp: MDP, demos, result: LearnerResult, name: str, signs: str) -
     return result
 
 
-def _max_margin_result(mdp: MDP, expert_features: np.ndarray, t0: float, solver: str) -> LearnerResult:
+def _max_margin_result(mdp: MDP, expert_features: np.ndarray, t0: float, solver: str,
+                       select: str = "solver") -> LearnerResult:
+    if select not in SELECT:
+        raise ValueError(f"select must be one of {SELECT}, got {select!r}")
     mu, margin = max_margin_occupancy(mdp, expert_features, solver=solver)
+    if select == "spread":
+        from .lpal_clarabel import spread_occupancy
+
+        mu = spread_occupancy(mdp, np.asarray(expert_features, dtype=float), margin)
     return LearnerResult(
         policy=policy_from_occupancy(mu),
         weights=None,
         iterations=1,
         objective=[margin],
         seconds=time.perf_counter() - t0,
-        info={"margin": margin, "expert_features": np.asarray(expert_features, dtype=float), "solver": solver},
+        info={"margin": margin, "expert_features": np.asarray(expert_features, dtype=float), "solver": solver,
+              "select": select},
     )
 
 
@@ -193,7 +214,7 @@ def bootstrapped_feature_bounds(mdp: MDP, demos) -> np.ndarray:
 
 
 def bootstrapped_lpal(mdp: MDP, demos, *, solver: str = "auto", initial=None,
-                      signs: str = "nonnegative") -> LearnerResult:
+                      signs: str = "nonnegative", select: str = "solver") -> LearnerResult:
     """Analytically bootstrapped LPAL (Eqs. 19-20): LPAL against v^E_i, the best value of
     each feature among the policies that agree with the expert on the demonstrated states.
     ``initial`` as for ``bootstrapped_mmp`` (the start distribution of Eqs. 19-20).
@@ -203,10 +224,11 @@ def bootstrapped_lpal(mdp: MDP, demos, *, solver: str = "auto", initial=None,
     could; a penalised feature (negative true weight) is sought too. ``signs="free"`` plays
     the game over [F, -F], whose bounds are the largest and the smallest count of each
     feature in G_piE: the policy keeps every count inside what the demonstrations allow.
+    ``select`` as for :func:`lpal`.
     """
     t0 = time.perf_counter()
     _check_signs(signs)
     mdp = with_initial(mdp, demos, initial)
     game = signed_features(mdp) if signs == "free" else mdp
-    result = _max_margin_result(game, bootstrapped_feature_bounds(game, demos), t0, solver)
+    result = _max_margin_result(game, bootstrapped_feature_bounds(game, demos), t0, solver, select)
     return _with_trust(mdp, demos, result, "bootstrapped_lpal", signs)

@@ -30,7 +30,7 @@ minimises the convex majoriser and repeats, so J falls monotonically.
 rho is not a scale guess left to the user: :func:`fit` follows the path rho = 1, 0.1, ...,
 1e-6 (warm-started, cutting planes shared) and keeps the rho whose greedy policy agrees
 best with the demonstrated actions, preferring the larger rho on ties; it stops early once
-every demonstrated action is reproduced or three smaller rho in a row did not help.
+every demonstrated action is reproduced.
 """
 
 from __future__ import annotations
@@ -47,8 +47,6 @@ from .trust import q_agreement
 
 EXPERT_SETS = ("monte-carlo", "hard", "soft")
 RHO_PATH = tuple(10.0 ** -np.arange(0, 7))
-# The path stops once this many smaller rho in a row have not improved the agreement.
-_PATIENCE = 3
 
 
 @dataclass
@@ -158,6 +156,7 @@ def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: flo
 # the restricted QP stays small (its cost grows with the cuts times k) and a dropped cut
 # comes back from the plan if it is needed again.
 _PRUNE_SHARE = 1e-6
+_INNER_REL = 1e-4
 _PRUNE_AFTER = 5
 
 
@@ -171,7 +170,9 @@ def _convex_step(prob: MarginProblem, u: np.ndarray, rho: float, lin: tuple, max
         model = float(np.max(phis @ u_new + margins))
         f, phi, m = prob.augmented(u_new)
         u = u_new
-        if f <= model + prob.tol:
+        # the cut model's gap bounds the majoriser's error; a relative test keeps DCA's
+        # descent (checked on the exact J by the caller) at a fraction of the cost
+        if f <= model + max(prob.tol, _INNER_REL * abs(model)):
             return u, True
         prob._add_cut(phi, m)
     return u, False
@@ -259,8 +260,7 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
         path.append({"rho": r, "objective": hist[-1], "agreement": agree, "ties": ties, "converged": ok})
         if best is None or agree > best[0] + 1e-12:
             best = (agree, r, u.copy(), ok)
-            best_at = len(path) - 1
-        if agree >= _max_agreement(prob) - 1e-12 or (len(path) - 1 - best_at) >= _PATIENCE:
+        if agree >= _max_agreement(prob) - 1e-12:
             break
     agree, r, u, ok = best
     return Fit(w=u / prob.scale, u=u, rho=r, history=history, converged=ok, path=path, plans=prob.plans)

@@ -106,3 +106,23 @@ def test_sign_free_lpal_learns_a_negative_true_weight(seed):
     assert score(lpal(d.mdp, demos)) < 0.5
     with pytest.raises(ValueError, match="signs"):
         lpal(d.mdp, demos, signs="positive")
+
+
+def test_lpal_spread_choice_is_the_same_for_every_solver():
+    d, w, pE, demos = _demos(8, 4, 3)
+    a = bootstrapped_lpal(d.mdp, demos, solver="columns", select="spread")
+    b = bootstrapped_lpal(d.mdp, demos, solver="clarabel", select="spread")
+    assert a.objective[-1] == pytest.approx(b.objective[-1], rel=1e-6)
+    ra, rb = (average_reward(d.mdp, r.policy, w, 50) for r in (a, b))
+    assert ra == pytest.approx(rb, rel=1e-4)
+
+
+def test_clarabel_full_lp_reaches_the_column_generation_margin():
+    from learning.lpal import max_margin_occupancy
+    from learning.lpal import bootstrapped_feature_bounds
+
+    d, w, pE, demos = _demos(16, 16, 0)
+    vE = bootstrapped_feature_bounds(d.mdp, demos)
+    _, nu_c = max_margin_occupancy(d.mdp, vE, solver="clarabel")
+    _, nu_g = max_margin_occupancy(d.mdp, vE, solver="columns")
+    assert nu_c == pytest.approx(nu_g, rel=1e-6, abs=1e-7)
