@@ -157,6 +157,7 @@ def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: flo
 # comes back from the plan if it is needed again.
 _PRUNE_SHARE = 1e-6
 _INNER_REL = 1e-4
+_DCA_REL = 1e-3
 _PRUNE_AFTER = 5
 
 
@@ -189,8 +190,9 @@ def minimise(prob: MarginProblem, u0: np.ndarray, rho: float, *, max_dca: int = 
     for _ in range(max_dca):
         u_new, inner_ok = _convex_step(prob, u, rho, lin, max_cuts)
         J_new, _, lin_new = prob.objective(u_new, rho)
-        if J_new > J - prob.tol * max(1.0, abs(J)):
-            # no further descent: the majoriser's minimiser is (to tolerance) the current point
+        if J_new > J - max(prob.tol, _DCA_REL * abs(J)):
+            # no further descent worth a step: DCA's steps shrink geometrically near a
+            # stationary point, so a step gaining under _DCA_REL of J ends the descent
             if J_new < J:
                 u, J = u_new, J_new
                 history.append(J)
