@@ -237,6 +237,7 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                "policy comes near all three and the LP trades the finish for on-road steps")
         out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio('bootstrapped_lpal', 1):.2f} of the expert at "
                    f"n = 1, {walls:.2f} wall contacts per step, finish rate {finish:.2f}): {how}.")
+        out.append(LPAL_NEVER_FINISHES)
     if ("monte_carlo_lpal", 1) in summary:
         out.append(f"* Monte Carlo LPAL does not fail here ({ratio('monte_carlo_lpal', 1):.2f} at n = 1): the "
                    "paper's LPAL failure does not carry over. Not isolated; one candidate: the MuJoCo expert touches "
@@ -257,6 +258,20 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
             out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
                        f"{both} of them returned w = 0, whose greedy policy stands still.")
     return out
+
+
+# Measured by `python -m experiments.lpal_bounds` (racetrack-1 model, model seed 0, one
+# demonstration of the `apprentice race` defaults); per-step counts = discounted counts * (1 - gamma).
+LPAL_NEVER_FINISHES = (
+    "* Why bootstrapped LPAL never finishes: its bounds (Eq. 19) are the best count of each feature alone among "
+    "the expert-consistent policies: 0.995 on-road, 0.948 off-road and 0.036 finish per step (the expert's own: "
+    "0.821, 0.144, 0.036). On-road and off-road are complementary (they sum to one per step), so no policy comes "
+    "within 0.47 of both; the LP's worst-case margin (Eq. 20) is set by that trade-off (-0.472 per step, at "
+    "0.524 on-road / 0.476 off-road), and the finish's shortfall, at most 0.036 per step, is never the worst "
+    "feature, so the optimum is indifferent to finishing and the returned policy does not finish (finish count "
+    "0.000). The simplex's sign assumption makes it worse, since the zero-weight off-road feature is sought like "
+    "a reward, but the sign-free game over [F, -F] (`signs='free'`) reaches the same margin and the same counts: "
+    "the failure is the per-feature bounds, not the signs.")
 
 
 def reproduce(args: argparse.Namespace) -> int:

@@ -1,0 +1,46 @@
+"""Why bootstrapped LPAL never finishes in MuJoCo: its per-feature bounds against the
+expert's counts and the LP's policy, on the `apprentice race` default model and demonstration.
+
+    python -m experiments.lpal_bounds [--cache-dir DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+import abstraction
+import learning
+import sim
+from experiments.race_job import DEMO_SEED
+from learning.domains.racetrack import TRUE_WEIGHTS
+from learning.lpal import bootstrapped_feature_bounds
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--cache-dir", default="default", help="model cache (default $APPRENTICE_CACHE_DIR or runs/cache)")
+    args = p.parse_args(argv)
+    env = sim.RacetrackEnv("racetrack-1", max_steps=200, start="fixed")
+    disc = abstraction.Discretizer.for_env(env)
+    mdp, _ = abstraction.estimate_model(env, samples=20, seed=0, jobs=1, gamma=0.99, start="fixed",
+                                        cache_dir=args.cache_dir, holdout_pairs=1000)
+    expert = learning.plan(mdp, TRUE_WEIGHTS)
+    trajs = sim.drive(env, abstraction.TablePolicy(expert, disc), episodes=1, seed=DEMO_SEED, discretizer=disc)
+    demos = abstraction.discretize_demonstrations(trajs, disc)
+    per_step = 1.0 - mdp.gamma
+    print("features: on-road, off-road, finish (per step)")
+    print("bootstrapped bounds v^E (Eq. 19):", np.round(bootstrapped_feature_bounds(mdp, demos) * per_step, 4))
+    print("expert's counts:                 ", np.round(learning.feature_expectations(mdp, expert) * per_step, 4))
+    for signs in ("nonnegative", "free"):
+        res = learning.bootstrapped_lpal(mdp, demos, signs=signs)
+        v = learning.feature_expectations(mdp, res.policy) * per_step
+        print(f"bootstrapped LPAL, signs={signs}: counts {np.round(v, 4)}, margin "
+              f"{res.info['margin'] * per_step:.4f}, reward per step {float(v @ TRUE_WEIGHTS):.3f}")
+    env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
