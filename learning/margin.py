@@ -12,11 +12,11 @@ expert's value V_E(u):
 * ``"monte-carlo"``: u . v_hat (Eq. 13). J is convex.
 * ``"hard"``: max_{mu in G_piE} u F' mu, the best policy taking the demonstrated actions
   (Eqs. 17-18).
-* ``"soft"``: max_{mu in G} (u F' - beta l) mu, the best policy that may overrule a
-  demonstrated action at a cost of ``beta`` per step. When the demonstrated actions are not
-  optimal in the model under any reward (continuous demonstrations discretised), the hard
-  set makes the loss grow linearly with |u| along every direction, the true one included;
-  the soft set bounds the loss at (1 + beta) per demonstrated step.
+
+(A soft expert set, max_{mu in G} (u F' - beta l) mu, was tried and dropped: its loss is
+smallest for rewards that lead both policies away from the demonstrated states, where l is
+zero; with 30% of the demonstrated actions replaced at random on 16x16 gridworlds it learned
+rewards worth 0.001-0.011 of the expert's, against 0.0-0.997 for the hard set.)
 
 Without rho the loss has no finite minimiser (it keeps falling as |u| grows along a
 separating direction), which is why the subgradient method of Eq. 10 needs a step scale.
@@ -45,7 +45,7 @@ from .mdp import MDP, FixedRows
 from .planning import Plan, solve
 from .trust import q_agreement
 
-EXPERT_SETS = ("monte-carlo", "hard", "soft")
+EXPERT_SETS = ("monte-carlo", "hard")
 RHO_PATH = tuple(10.0 ** -np.arange(0, 7))
 
 
@@ -59,7 +59,6 @@ class MarginProblem:
     expert_set: str
     scale: np.ndarray  # s (k,), see feature_scale
     fixed: FixedRows | None = None  # hard set
-    beta: float = 1.0  # soft set
     v_hat: np.ndarray | None = None  # Monte Carlo counts (per step, normalised features)
     tol: float = 1e-6  # per step, in units of the margin
     plans: int = 0
@@ -95,15 +94,10 @@ class MarginProblem:
         """V_E(u) / H and its linearisation: (value, gradient v, offset c) with V_E >= u.v + c."""
         if self.expert_set == "monte-carlo":
             return float(u @ self.v_hat), self.v_hat, 0.0
-        if self.expert_set == "hard":
-            self._exp = solve(self.mdp, self.reward(u), fixed=self.fixed, init=self._exp)
-            self.plans += 1
-            phi, _ = self.counts(self._exp)
-            return self._exp.value / self.horizon, phi, 0.0
-        self._exp = solve(self.mdp, self.reward(u) - self.beta * self.l, init=self._exp)
+        self._exp = solve(self.mdp, self.reward(u), fixed=self.fixed, init=self._exp)
         self.plans += 1
-        phi, mu = self.counts(self._exp)
-        return self._exp.value / self.horizon, phi, -self.beta * float(self.l @ mu) / self.horizon
+        phi, _ = self.counts(self._exp)
+        return self._exp.value / self.horizon, phi, 0.0
 
     def objective(self, u: np.ndarray, rho: float) -> tuple[float, float, tuple]:
         """(J(u), hinge, expert linearisation) exactly, adding the augmented plan as a cut."""
@@ -235,8 +229,7 @@ def _start(prob: MarginProblem) -> tuple:
     pi[fx.states] = fx.rows
     mu = occupancy(mdp, pi).reshape(-1)
     phi = np.asarray(mdp.F.T @ mu).ravel() / (prob.scale * prob.horizon)
-    c = 0.0 if prob.expert_set == "hard" else -prob.beta * float(prob.l @ mu) / prob.horizon
-    return phi, c
+    return phi, 0.0
 
 
 def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca: int = 50) -> Fit:

@@ -126,20 +126,16 @@ def _learn(
     return _finish(mdp, demos, name, greedy, w, its, history, t0, info, converged, min(history))
 
 
-def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, beta: float, unvisited_cost: float, name: str,
+def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost: float, name: str,
                fixed=None, v_hat=None) -> LearnerResult:
     t0 = time.perf_counter()
-    if expert_set not in margin.EXPERT_SETS:
-        raise ValueError(f"expert_set must be one of {margin.EXPERT_SETS}, got {expert_set!r}")
-    if beta < 0:
-        raise ValueError(f"beta must be >= 0, got {beta}")
     scale = margin.feature_scale(mdp)
     l = deviation_cost(mdp, demos, unvisited=unvisited_cost).reshape(-1)
     prob = margin.MarginProblem(mdp=mdp, demos=demos, l=l, expert_set=expert_set, scale=scale, fixed=fixed,
-                                beta=beta, v_hat=None if v_hat is None else v_hat * (1.0 - mdp.gamma) / scale)
+                                v_hat=None if v_hat is None else v_hat * (1.0 - mdp.gamma) / scale)
     fit = margin.fit(prob, rho=rho)
     greedy = solve(mdp, fit.w)
-    info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho, "beta": beta,
+    info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho,
             "path": fit.path, "plans": fit.plans + 1, "best_loss": fit.path[-1]["objective"]}
     chosen = next(p for p in fit.path if p["rho"] == fit.rho)
     return _finish(mdp, demos, name, greedy, fit.w, len(fit.history), fit.history, t0, info, fit.converged,
@@ -189,7 +185,7 @@ def mmp(
         from .maxent import expert_counts_from_demonstrations
 
         v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, expert_scale)
-        return _learn_dca(mdp, trajs, expert_set="monte-carlo", rho=rho, beta=0.0, unvisited_cost=unvisited_cost,
+        return _learn_dca(mdp, trajs, expert_set="monte-carlo", rho=rho, unvisited_cost=unvisited_cost,
                           name="monte_carlo_mmp", v_hat=v_hat)
 
     def factory():
@@ -202,8 +198,7 @@ def mmp(
 
 
 def bootstrapped_mmp(
-    mdp: MDP, demos, *, optimizer: str = "dca", expert_set: str = "hard", beta: float = 1.0,
-    rho: float | None = None, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
+    mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
     iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float = 0.0,
     initial=None,
 ) -> LearnerResult:
@@ -212,12 +207,9 @@ def bootstrapped_mmp(
     The expert's value is that of the best policy under w that agrees with the expert's
     empirical actions on the demonstrated states (the set G_piE of Eq. 18). By default
     (``optimizer="dca"``, see :mod:`learning.margin`) Eq. 17 is minimised as a difference of
-    convex functions with a regulariser ``rho`` chosen from the demonstrations;
-    ``expert_set="hard"`` (default) is Eq. 18 as written, ``expert_set="soft"`` lets the
-    expert-side policy overrule a demonstrated action at a cost of ``beta`` per step (the
-    margin's own unit), which bounds the loss when the demonstrated actions are not optimal
-    in the model under any reward (on 16x16 gridworlds with 30% of the demonstrated actions
-    replaced at random it did worse than the hard set, so it is not the default).
+    convex functions with a regulariser ``rho`` chosen from the demonstrations (unless
+    given). Demonstrated actions that are not optimal in the model under any reward make the
+    learned policy disagree with them; the trust report then warns (:mod:`learning.trust`).
     ``optimizer="subgradient"`` is the paper's section 5.2 (hard set,
     exact policy iteration with the demonstrated states fixed), options as for ``mmp``.
     ``initial``: the start distribution both values of Eq. 17 are taken from (None: the
@@ -232,7 +224,7 @@ def bootstrapped_mmp(
         from .maxent import expert_counts_from_demonstrations
 
         v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, "occupancy")
-        return _learn_dca(mdp, trajs, expert_set=expert_set, rho=rho, beta=beta, unvisited_cost=unvisited_cost,
+        return _learn_dca(mdp, trajs, expert_set="hard", rho=rho, unvisited_cost=unvisited_cost,
                           name="bootstrapped_mmp", fixed=fixed, v_hat=v_hat)
 
     def factory():

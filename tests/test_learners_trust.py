@@ -80,8 +80,8 @@ def test_subgradient_option_is_the_papers_method():
     assert res.info["optimizer"] == "subgradient" and res.iterations == 7 and len(res.objective) == 7
     with pytest.raises(ValueError, match="optimizer"):
         mmp(d.mdp, demos, optimizer="adam")
-    with pytest.raises(ValueError, match="expert_set"):
-        bootstrapped_mmp(d.mdp, demos, expert_set="fuzzy")
+    with pytest.raises(ValueError, match="rho"):
+        bootstrapped_mmp(d.mdp, demos, rho=-1.0)
 
 
 def _negate_largest(weights):
