@@ -29,7 +29,9 @@ minimises the convex majoriser and repeats, so J falls monotonically.
 
 rho is not a scale guess left to the user: :func:`fit` follows the path rho = 1, 0.1, ...,
 1e-6 (warm-started, cutting planes shared) and keeps the rho whose greedy policy agrees
-best with the demonstrated actions, preferring the larger rho on ties; it stops early once
+best with the demonstrated actions (never one whose reward ties the demonstrated actions,
+such as w = 0, while another rho gives a non-degenerate one), preferring the larger rho on
+ties; it stops early once
 every demonstrated action is reproduced.
 """
 
@@ -253,11 +255,14 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
         prob.plans += 1
         agree, ties = q_agreement(prob.mdp, prob.demos, greedy.Q)
         path.append({"rho": r, "objective": hist[-1], "agreement": agree, "ties": ties, "converged": ok})
-        if best is None or agree > best[0] + 1e-12:
-            best = (agree, r, u.copy(), ok)
+        # a reward that ties the demonstrated states' actions (w = 0 the extreme) singles out no
+        # policy: it is only kept if every rho gives one
+        tied = ties > 0.5 or not np.any(u)
+        if best is None or (best[4] and not tied) or (best[4] == tied and agree > best[0] + 1e-12):
+            best = (agree, r, u.copy(), ok, tied)
         if agree >= _max_agreement(prob) - 1e-12:
             break
-    agree, r, u, ok = best
+    agree, r, u, ok, _ = best
     return Fit(w=u / prob.scale, u=u, rho=r, history=history, converged=ok, path=path, plans=prob.plans)
 
 
