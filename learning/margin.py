@@ -70,6 +70,7 @@ class MarginProblem:
     idle: list = field(default_factory=list)
     _aug: Plan | None = None
     _exp: Plan | None = None
+    _aug_at: tuple | None = None
 
     @property
     def horizon(self) -> float:
@@ -87,10 +88,14 @@ class MarginProblem:
 
     def augmented(self, u: np.ndarray) -> tuple[float, np.ndarray, float]:
         """max_mu (u F' + l) mu / H: (value, counts, margin) of the loss-augmented plan."""
+        if self._aug_at is not None and np.array_equal(self._aug_at[0], u):
+            return self._aug_at[1]  # the cutting-plane loop's last point is DCA's next one
         self._aug = solve(self.mdp, self.reward(u) + self.l, init=self._aug)
         self.plans += 1
         phi, mu = self.counts(self._aug)
-        return self._aug.value / self.horizon, phi, float(self.l @ mu) / self.horizon
+        out = (self._aug.value / self.horizon, phi, float(self.l @ mu) / self.horizon)
+        self._aug_at = (np.array(u, dtype=float), out)
+        return out
 
     def expert(self, u: np.ndarray) -> tuple[float, np.ndarray, float]:
         """V_E(u) / H and its linearisation: (value, gradient v, offset c) with V_E >= u.v + c."""
@@ -153,6 +158,7 @@ def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: flo
 # comes back from the plan if it is needed again.
 _PRUNE_SHARE = 1e-6
 _INNER_REL = 1e-4
+
 _DCA_REL = 1e-3
 _PRUNE_AFTER = 5
 
@@ -175,7 +181,7 @@ def _convex_step(prob: MarginProblem, u: np.ndarray, rho: float, lin: tuple, max
     return u, False
 
 
-def minimise(prob: MarginProblem, u0: np.ndarray, rho: float, *, max_dca: int = 50, max_cuts: int = 200
+def minimise(prob: MarginProblem, u0: np.ndarray, rho: float, *, max_dca: int = 20, max_cuts: int = 50
              ) -> tuple[np.ndarray, list[float], bool]:
     """DCA on J at one rho from u0: returns (u, objective history, converged). J never rises:
     each step minimises a majoriser that touches J at the current point."""
@@ -234,7 +240,7 @@ def _start(prob: MarginProblem) -> tuple:
     return phi, 0.0
 
 
-def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca: int = 50) -> Fit:
+def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca: int = 20) -> Fit:
     """Minimise J along the rho path (or at the given ``rho``) and pick rho by action agreement."""
     path_rhos = (float(rho),) if rho is not None else tuple(float(r) for r in rhos)
     if any(r <= 0 for r in path_rhos):
@@ -243,7 +249,7 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
     f0, phi0, m0 = prob.augmented(np.zeros(k))
     prob._add_cut(phi0, m0)
     # first point: the convex step from u = 0 with the unbiased start linearisation
-    u, _ = _convex_step(prob, np.zeros(k), path_rhos[0], _start(prob), 200)
+    u, _ = _convex_step(prob, np.zeros(k), path_rhos[0], _start(prob), 50)
     best = None
     path = []
     history: list[float] = []
