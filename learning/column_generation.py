@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import linprog
 
+from .errors import SolverError
 from .mdp import MDP
 from .planning import Plan, solve
 
@@ -61,8 +62,6 @@ def _master(Phi: np.ndarray, vE: np.ndarray) -> tuple[np.ndarray, float, np.ndar
         if res.status == 0:
             break
     else:
-        from .lpal import SolverError
-
         raise SolverError(f"LPAL master LP failed: HiGHS status {res.status} ({res.message})")
     w = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0)
     w = w / w.sum() if w.sum() > 0 else np.full(k, 1.0 / k)

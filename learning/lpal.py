@@ -10,14 +10,12 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .column_generation import max_margin_columns
+from .errors import SolverError
 from .mdp import MDP, expert_fixed, with_initial
 from .planning import solve_many
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
-
-
-class SolverError(RuntimeError):
-    """An LP solver did not return an optimal solution; the message names its status."""
+from .validate import one_of
 
 
 def flow_constraints(mdp: MDP) -> sp.csr_matrix:
@@ -25,11 +23,7 @@ def flow_constraints(mdp: MDP) -> sp.csr_matrix:
 
     Row s: sum_a mu(s, a) - gamma sum_{s', a} mu(s', a) T(s', a, s).
     """
-    if "flow" not in mdp._cache:
-        S, A = mdp.n_states, mdp.n_actions
-        agg = sp.csr_matrix((np.ones(S * A), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
-        mdp._cache["flow"] = (agg - mdp.gamma * mdp.T_transposed).tocsr()
-    return mdp._cache["flow"]
+    return mdp.flow
 
 
 def policy_from_occupancy(mu: np.ndarray) -> np.ndarray:
@@ -72,8 +66,7 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
         raise ValueError(f"expert_features must have shape ({k},), got {vE.shape}")
     if not np.all(np.isfinite(vE)):
         raise ValueError("expert_features contain NaN or infinite values")
-    if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    one_of("solver", solver, SOLVERS)
     if solver == "columns" or (solver == "auto" and _prefer_columns(S, k)):
         res = max_margin_columns(mdp, vE)
         return res.mu, res.margin

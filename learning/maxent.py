@@ -34,11 +34,12 @@ from typing import Callable
 
 import numpy as np
 
-from .mdp import MDP, empirical_policy
+from .mdp import MDP, expert_fixed
 from .planning import plan as hard_plan
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
-from .soft import FixedRows, SoftPlan, soft_feature_expectations, soft_solve
+from .soft import SoftPlan, soft_feature_expectations, soft_solve
+from .validate import integer, non_negative, one_of, positive, real, vector
 
 METHODS = ("lbfgs", "adam")
 POLICIES = ("soft", "greedy")
@@ -69,20 +70,12 @@ class _SoftCounts:
 def _check_options(mdp: MDP, temperature: float, l2: float, method: str, iterations: int, step_size: float,
                    tol: float, policy: str, init) -> np.ndarray:
     for name, val in (("temperature", temperature), ("step_size", step_size), ("tol", tol)):
-        if not np.isscalar(val) or not np.isfinite(val) or val <= 0:
-            raise ValueError(f"{name} must be a positive number, got {val!r}")
-    if not np.isscalar(l2) or not np.isfinite(l2) or l2 < 0:
-        raise ValueError(f"l2 must be a non-negative number, got {l2!r}")
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if policy not in POLICIES:
-        raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
-    if int(iterations) != iterations or iterations < 1:
-        raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
-    w0 = np.zeros(mdp.n_features) if init is None else np.asarray(init, dtype=float)
-    if w0.shape != (mdp.n_features,) or not np.all(np.isfinite(w0)):
-        raise ValueError(f"init must be finite weights of shape ({mdp.n_features},), got {w0.shape}")
-    return w0.copy()
+        positive(name, val)
+    non_negative("l2", l2)
+    one_of("method", method, METHODS)
+    one_of("policy", policy, POLICIES)
+    integer("iterations", iterations, minimum=1)
+    return np.zeros(mdp.n_features) if init is None else vector("init", init, mdp.n_features)
 
 
 def _lbfgs(fun: Callable[[np.ndarray], tuple[float, np.ndarray]], w0: np.ndarray, *, iterations: int,
@@ -194,9 +187,7 @@ def expert_counts_from_demonstrations(mdp: MDP, demos, expert_scale="occupancy")
         mass = np.mean([np.sum(mdp.gamma ** np.arange(1, len(a) + 1)) for a in trajs])
         scale = 1.0 / ((1.0 - mdp.gamma) * mass)
         return v * scale, float(scale)
-    if not np.isscalar(expert_scale) or not np.isfinite(expert_scale) or expert_scale <= 0:
-        raise ValueError(f"expert_scale must be 'occupancy', 'none' or a positive number, got {expert_scale!r}")
-    return v * float(expert_scale), float(expert_scale)
+    return v * positive("expert_scale", expert_scale), float(expert_scale)
 
 
 def maxent_irl(
@@ -236,9 +227,7 @@ def maxent_irl(
     if expert_features is None:
         v_E, scale = expert_counts_from_demonstrations(mdp, demos, expert_scale)
     else:
-        v_E = np.asarray(expert_features, dtype=float)
-        if v_E.shape != (mdp.n_features,) or not np.all(np.isfinite(v_E)):
-            raise ValueError(f"expert_features must be finite with shape ({mdp.n_features},), got {v_E.shape}")
+        v_E = vector("expert_features", expert_features, mdp.n_features)
         scale = 1.0
     counts = _SoftCounts(mdp, temperature)
     c = 1.0 - mdp.gamma
@@ -288,10 +277,9 @@ def bootstrapped_maxent_irl(
     """
     start = time.perf_counter()
     w0 = _check_options(mdp, temperature, l2, method, iterations, step_size, tol, policy, init)
-    if fixed_entropy not in ("own", "max"):
-        raise ValueError(f"fixed_entropy must be 'own' or 'max', got {fixed_entropy!r}")
-    pi_E, visited = empirical_policy(mdp, demos)
-    fixed = FixedRows(visited.astype(np.int64), pi_E[visited])
+    one_of("fixed_entropy", fixed_entropy, ("own", "max"))
+    fixed = expert_fixed(mdp, demos)
+    visited = fixed.states
     free_counts = _SoftCounts(mdp, temperature)
     expert_counts = _SoftCounts(mdp, temperature, fixed=fixed, fixed_entropy=fixed_entropy)
     c = 1.0 - mdp.gamma

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
-import copy
+import numbers
+from functools import cached_property
 from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 import scipy.sparse as sp
+
+from .flow import flow_rows, policy_rows, state_indicator
 
 ROW_SUM_TOL = 1e-9
 
@@ -14,7 +17,7 @@ Trajectory = list[tuple[int, int]]
 
 
 class MDP:
-    """A finite MDP ``(S, A, T, alpha, gamma)`` with features ``f_i(s, a)``.
+    """A finite MDP ``(S, A, T, alpha, gamma)`` with features ``f_i(s, a)``, immutable.
 
     ``transitions``: a dense array (S, A, S) or a scipy.sparse matrix (S*A, S) whose row
     ``s*A + a`` is ``T(s, a, .)``; stored as CSR (S*A, S) in ``T``.
@@ -22,43 +25,92 @@ class MDP:
     (broadcast over actions); dense or scipy.sparse; stored as CSR (S*A, k) in ``F``.
     ``initial``: the start distribution alpha (S,). ``gamma`` in [0, 1).
 
+    The inputs are copied and every stored array is read-only; assigning an attribute
+    raises AttributeError. The views derived from ``T``, ``F`` and ``gamma`` (``T_transposed``,
+    ``flow``, ``bellman_rows``, ``successors``, ``transition_cdf``) are computed once, on
+    first use, and stay valid because nothing they depend on can change.
+
     Validation raises ValueError naming the first bad state/action.
     """
 
-    def __init__(self, transitions, features, initial, gamma: float, *, n_actions: int | None = None):
-        if not np.isscalar(gamma) or not np.isfinite(gamma) or not (0.0 <= float(gamma) < 1.0):
-            raise ValueError(f"gamma must be a finite number in [0, 1), got {gamma!r}")
-        self.gamma = float(gamma)
-        self.T, self.n_states, self.n_actions = _as_transition_matrix(transitions, n_actions)
-        self.F = _as_feature_matrix(features, self.n_states, self.n_actions)
-        self.n_features = int(self.F.shape[1])
-        self.initial = _check_initial(initial, self.n_states)
-        self._cache: dict = {}
+    T: sp.csr_matrix
+    F: sp.csr_matrix
+    initial: np.ndarray
+    gamma: float
+    n_states: int
+    n_actions: int
+    n_features: int
 
-    # ---- derived, cached views -------------------------------------------------------------
+    def __init__(self, transitions, features, initial, gamma: float, *, n_actions: int | None = None):
+        gamma = _check_gamma(gamma)
+        T, n_states, n_actions = _as_transition_matrix(transitions, n_actions)
+        F = _as_feature_matrix(features, n_states, n_actions)
+        fields = dict(gamma=gamma, T=_read_only(T), n_states=n_states, n_actions=n_actions, F=_read_only(F),
+                      n_features=int(F.shape[1]), initial=_read_only(_check_initial(initial, n_states)))
+        self.__dict__.update(fields)
+
+    def __setattr__(self, name: str, value) -> None:
+        raise AttributeError(
+            f"MDP is immutable: cannot set {name!r}; build a new MDP (learning.mdp.with_initial "
+            "gives one with another start distribution)"
+        )
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"MDP is immutable: cannot delete {name!r}")
+
+    def replace_initial(self, initial) -> "MDP":
+        """This MDP with the start distribution ``initial`` (S,); shares T, F and the derived views
+        (none of them depends on alpha)."""
+        out = object.__new__(MDP)
+        out.__dict__.update(self.__dict__)
+        out.__dict__["initial"] = _read_only(_check_initial(initial, self.n_states))
+        return out
+
+    # ---- derived views, computed once -------------------------------------------------------
     @property
     def features(self) -> np.ndarray:
         """Dense (S, A, k) feature array (built on demand)."""
         return self.F.toarray().reshape(self.n_states, self.n_actions, self.n_features)
 
-    @property
+    @cached_property
     def T_transposed(self) -> sp.csr_matrix:
         """``T.T`` as CSR (S, S*A), used by the flow equations (Eq. 5)."""
-        if "TT" not in self._cache:
-            self._cache["TT"] = self.T.T.tocsr()
-        return self._cache["TT"]
+        return _read_only(self.T.T.tocsr())
 
-    @property
+    @cached_property
+    def action_sum(self) -> sp.csr_matrix:
+        """(S, S*A) CSR summing over actions: ``(action_sum @ mu)(s) = sum_a mu(s, a)``."""
+        return _read_only(state_indicator(np.repeat(np.arange(self.n_states), self.n_actions), self.n_states))
+
+    @cached_property
+    def flow(self) -> sp.csr_matrix:
+        """The Bellman-flow matrix of Eq. 5, (S, S*A): ``flow @ mu = alpha`` for every occupancy mu.
+
+        Row s: sum_a mu(s, a) - gamma sum_{s', a} mu(s', a) T(s', a, s).
+        """
+        return _read_only(flow_rows(self, self.action_sum))
+
+    @cached_property
+    def bellman_rows(self) -> sp.csr_matrix:
+        """(S*A, S) CSR whose row s*A + a is e_s - gamma T(s, a, .): the rows of I - gamma P_pi."""
+        S, A = self.n_states, self.n_actions
+        E = sp.csr_matrix((np.ones(S * A), (np.arange(S * A), np.repeat(np.arange(S), A))), shape=(S * A, S))
+        B = (E - self.gamma * self.T).tocsr()
+        B.sum_duplicates()
+        B.sort_indices()
+        return _read_only(B)
+
+    @cached_property
     def successors(self) -> sp.csr_matrix:
         """Boolean-pattern (S, S) matrix: s' is reachable from s in one step by some action."""
-        if "succ" not in self._cache:
-            S, A = self.n_states, self.n_actions
-            rows = np.repeat(np.arange(S), A)
-            agg = sp.csr_matrix((np.ones(S * A), (rows, np.arange(S * A))), shape=(S, S * A))
-            succ = (agg @ self.T).tocsr()
-            succ.data[:] = 1.0
-            self._cache["succ"] = succ
-        return self._cache["succ"]
+        succ = (self.action_sum @ self.T).tocsr()
+        succ.data[:] = 1.0
+        return _read_only(succ)
+
+    @cached_property
+    def transition_cdf(self) -> np.ndarray:
+        """Running sum of ``T.data`` (nnz,): the inverse-CDF table of :func:`learning.sampling.sample_rows`."""
+        return _read_only(np.cumsum(self.T.data))
 
     def reward_vector(self, reward) -> np.ndarray:
         """Flat (S*A,) reward from weights (k,) (R = F w, Eq. 1) or a table (S, A)."""
@@ -80,11 +132,8 @@ class MDP:
 
     def policy_matrix(self, policy: np.ndarray) -> sp.csr_matrix:
         """Sparse (S, S*A) matrix Pi with Pi[s, s*A + a] = pi(s, a); ``Pi @ T`` is P_pi."""
-        S, A = self.n_states, self.n_actions
-        pi = np.asarray(policy, dtype=float).reshape(-1)
-        rows = np.repeat(np.arange(S), A)
-        keep = pi != 0
-        return sp.csr_matrix((pi[keep], (rows[keep], np.arange(S * A)[keep])), shape=(S, S * A))
+        S = self.n_states
+        return policy_rows(np.asarray(policy, dtype=float).reshape(S, self.n_actions), np.arange(S), S)
 
     def check_policy(self, policy) -> np.ndarray:
         """Validate a policy: (S, A), finite, non-negative rows summing to 1."""
@@ -135,8 +184,29 @@ class MDP:
         return f"MDP(n_states={self.n_states}, n_actions={self.n_actions}, n_features={self.n_features}, gamma={self.gamma})"
 
 
+def _read_only(x):
+    """``x`` (an ndarray or a CSR matrix) with its arrays marked read-only."""
+    for arr in (x.data, x.indices, x.indptr) if sp.issparse(x) else (x,):
+        arr.setflags(write=False)
+    return x
+
+
+def _check_gamma(gamma) -> float:
+    if isinstance(gamma, (bool, np.bool_)) or not isinstance(gamma, numbers.Real):
+        raise ValueError(f"gamma must be a real number in [0, 1), got {gamma!r} ({type(gamma).__name__})")
+    if not np.isfinite(gamma) or not 0.0 <= float(gamma) < 1.0:
+        raise ValueError(f"gamma must be a finite number in [0, 1), got {gamma!r}")
+    return float(gamma)
+
+
+def _reject_complex(name: str, x) -> None:
+    if np.iscomplexobj(x.data if sp.issparse(x) else x):
+        raise ValueError(f"{name} must be real numbers, got complex values")
+
+
 def _check_initial(initial, n_states: int) -> np.ndarray:
-    initial = np.asarray(initial, dtype=float)
+    _reject_complex("initial", initial)
+    initial = np.array(initial, dtype=float)
     if initial.shape != (n_states,):
         raise ValueError(f"initial must have shape ({n_states},), got {initial.shape}")
     if not np.all(np.isfinite(initial)):
@@ -151,8 +221,9 @@ def _check_initial(initial, n_states: int) -> np.ndarray:
 
 
 def _as_transition_matrix(transitions, n_actions: int | None) -> tuple[sp.csr_matrix, int, int]:
+    _reject_complex("transitions", transitions)
     if sp.issparse(transitions):
-        T = sp.csr_matrix(transitions, dtype=float)
+        T = sp.csr_matrix(transitions, dtype=float, copy=True)
         SA, S = T.shape
         if n_actions is None:
             if S == 0 or SA % S:
@@ -187,8 +258,9 @@ def _as_transition_matrix(transitions, n_actions: int | None) -> tuple[sp.csr_ma
 
 
 def _as_feature_matrix(features, S: int, A: int) -> sp.csr_matrix:
+    _reject_complex("features", features)
     if sp.issparse(features):
-        F = sp.csr_matrix(features, dtype=float)
+        F = sp.csr_matrix(features, dtype=float, copy=True)
         if F.shape[0] == S * A:
             pass
         elif F.shape[0] == S:
@@ -217,13 +289,22 @@ def _as_feature_matrix(features, S: int, A: int) -> sp.csr_matrix:
 
 
 class FixedRows(NamedTuple):
-    """Normalised forced rows: ``states`` (n,) and their action distributions ``rows`` (n, A)."""
+    """Normalised forced rows: ``states`` (n,) and their action distributions ``rows`` (n, A).
+
+    What :func:`fixed_rows` returns; pass one as ``fixed`` to ``learning.solve``, ``solve_many``
+    or ``learning.soft.soft_solve`` to skip re-validating the same set at every step.
+    """
 
     states: np.ndarray
     rows: np.ndarray
 
+    @classmethod
+    def of(cls, mdp: "MDP", fixed) -> "FixedRows":
+        """``fixed`` (any form :func:`fixed_rows` accepts) normalised for ``mdp``."""
+        return fixed_rows(mdp, fixed)
 
-def fixed_rows(mdp: MDP, fixed) -> tuple[np.ndarray, np.ndarray]:
+
+def fixed_rows(mdp: MDP, fixed) -> FixedRows:
     """Normalise ``fixed`` to (states (n,), rows (n, A)) of forced action distributions.
 
     ``fixed`` is a mapping state -> action (int) or state -> distribution (A,), a sequence
@@ -231,9 +312,9 @@ def fixed_rows(mdp: MDP, fixed) -> tuple[np.ndarray, np.ndarray]:
     """
     S, A = mdp.n_states, mdp.n_actions
     if fixed is None:
-        return np.zeros(0, dtype=np.int64), np.zeros((0, A))
+        return FixedRows(np.zeros(0, dtype=np.int64), np.zeros((0, A)))
     if isinstance(fixed, FixedRows):  # already normalised (learners re-plan with the same set)
-        return fixed.states, fixed.rows
+        return fixed
     if isinstance(fixed, Mapping):
         items = list(fixed.items())
     else:
@@ -311,8 +392,21 @@ def with_initial(mdp: MDP, demos, initial) -> MDP:
         if initial != "demonstrations":
             raise ValueError(f"initial must be None, 'demonstrations' or an (S,) distribution, got {initial!r}")
         initial = demonstration_starts(mdp, demos)
-    out = copy.copy(mdp)  # T and F were validated already and are shared, not copied
-    out.initial = _check_initial(initial, mdp.n_states)
-    # the views derived from T, F and gamma alone stay valid
-    out._cache = {k: v for k, v in mdp._cache.items() if k in ("TT", "succ", "bellman_rows", "flow", "cum")}
-    return out
+    return mdp.replace_initial(initial)
+
+
+def start_distribution(mdp: MDP, start) -> np.ndarray:
+    """The start distribution (S,) named by ``start``: None (the model's alpha), a state
+    index, or a distribution over the states."""
+    if start is None:
+        return mdp.initial.copy()
+    if np.ndim(start) == 0:
+        if not 0 <= int(start) < mdp.n_states:
+            raise ValueError(f"start state {start} out of range [0, {mdp.n_states})")
+        d = np.zeros(mdp.n_states)
+        d[int(start)] = 1.0
+        return d
+    d = np.asarray(start, dtype=float)
+    if d.shape != (mdp.n_states,) or np.any(d < 0) or abs(d.sum() - 1) > 1e-9:
+        raise ValueError("start must be a state index or a distribution over the states")
+    return d

@@ -16,10 +16,14 @@ from typing import Callable
 
 import numpy as np
 
+from .flow import feature_counts, state_action_occupancy
 from .mdp import MDP, empirical_policy, expert_fixed, with_initial
 from .planning import solve
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
+from .validate import integer, non_negative, one_of, positive, real, vector
+
+SCHEDULES = ("polyak", "sqrt", "harmonic", "constant")
 
 
 def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0) -> np.ndarray:
@@ -60,12 +64,8 @@ def _subgradient_descent(
     w0: np.ndarray | None,
 ) -> tuple[np.ndarray, list[float], int, dict]:
     """The subgradient loop of Eq. 10, keeping the best iterate seen (the loss is not monotone)."""
-    if q not in (1, 2):
-        raise ValueError(f"q must be 1 or 2, got {q}")
-    if lam < 0 or step <= 0 or iterations < 1:
-        raise ValueError("need lam >= 0, step > 0 and iterations >= 1")
     k = mdp.n_features
-    w = np.zeros(k) if w0 is None else np.asarray(w0, dtype=float).copy()
+    w = np.zeros(k) if w0 is None else vector("w0", w0, k)
     l_flat = l.reshape(-1)
     aug_plan, aug_mu = None, None  # warm starts: previous plan and its state occupancy
     exp_state = None
@@ -76,7 +76,7 @@ def _subgradient_descent(
         aug = solve(mdp, mdp.F @ w + l_flat, init=aug_plan)
         aug_mu = aug.state_occupancy(mdp, aug_mu)
         aug_plan = aug
-        v_plus = np.asarray(mdp.F.T @ (aug_mu[:, None] * aug.policy).reshape(-1)).ravel()
+        v_plus = feature_counts(mdp, state_action_occupancy(aug_mu, aug.policy))
         value_E, v_E, exp_state = expert_term(w, exp_state)
         plans += 2
         gap = aug.value - value_E
@@ -103,10 +103,20 @@ def _subgradient_descent(
     return best_w, history, t, {"best_loss": best_loss, "plans": plans}
 
 
+def _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost) -> tuple[int, float, float, int, float, float]:
+    """The MMP options, validated by name: (q, lam, step, iterations, tol, unvisited_cost)."""
+    if isinstance(q, bool) or q not in (1, 2):
+        raise ValueError(f"q must be 1 or 2, got {q!r}")
+    one_of("schedule", schedule, SCHEDULES)
+    return (int(q), non_negative("lam", lam), positive("step", step), integer("iterations", iterations, minimum=1),
+            non_negative("tol", tol), real("unvisited_cost", unvisited_cost))
+
+
 def _learn(
     mdp: MDP, demos, expert_term_factory, *, q, lam, step, schedule, iterations, normalize, tol, w0, unvisited_cost, name
 ) -> LearnerResult:
     t0 = time.perf_counter()
+    q, lam, step, iterations, tol, unvisited_cost = _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost)
     l = deviation_cost(mdp, demos, unvisited=unvisited_cost)
     expert_term = expert_term_factory()
     w, history, its, info = _subgradient_descent(
@@ -168,7 +178,7 @@ def bootstrapped_mmp(
             prev, prev_mu = state if state is not None else (None, None)
             best = solve(mdp, w, fixed=fixed, init=prev)
             mu = best.state_occupancy(mdp, prev_mu)
-            v = np.asarray(mdp.F.T @ (mu[:, None] * best.policy).reshape(-1)).ravel()
+            v = feature_counts(mdp, state_action_occupancy(mu, best.policy))
             return best.value, v, (best, mu)
         return expert_term
 

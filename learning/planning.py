@@ -11,6 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .flow import bellman_matrix, feature_counts, policy_rows, policy_transitions, state_action_occupancy
 from .mdp import MDP, fixed_rows
 
 # Improvement threshold of policy iteration, relative to the value scale: an action only
@@ -39,26 +40,22 @@ class Plan(NamedTuple):
 
     def occupancy(self, mdp: MDP, x0: np.ndarray | None = None) -> np.ndarray:
         """mu (S, A) of this plan's policy (Eq. 5), from the stored solver."""
-        return self.state_occupancy(mdp, x0)[:, None] * self.policy
+        return state_action_occupancy(self.state_occupancy(mdp, x0), self.policy)
 
     def feature_expectations(self, mdp: MDP, x0: np.ndarray | None = None) -> np.ndarray:
         """v (k,) = F mu (Eq. 6) of this plan's policy."""
-        return np.asarray(mdp.F.T @ self.occupancy(mdp, x0).reshape(-1)).ravel()
+        return feature_counts(mdp, self.occupancy(mdp, x0))
 
 
 def transition_under(mdp: MDP, policy: np.ndarray) -> sp.csr_matrix:
     """P_pi (S, S): P_pi[s, s'] = sum_a pi(s, a) T(s, a, s')."""
-    return (mdp.policy_matrix(policy) @ mdp.T).tocsr()
+    return policy_transitions(mdp, policy)
 
 
 def _check_finite(x: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(x)):
         raise FloatingPointError("linear solve of the Bellman equation returned non-finite values")
     return x
-
-
-def _solve(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
-    return _check_finite(np.asarray(spla.spsolve(A.tocsc(), b), dtype=float))
 
 
 # I - gamma P_pi is strictly diagonally dominant, so LU needs no pivoting; a symmetric
@@ -123,14 +120,12 @@ class BellmanFactor:
 
 def bellman_rows(mdp: MDP) -> sp.csr_matrix:
     """(S*A, S) CSR whose row s*A + a is e_s - gamma T(s, a, .): the rows of I - gamma P_pi."""
-    if "bellman_rows" not in mdp._cache:
-        S, A = mdp.n_states, mdp.n_actions
-        E = sp.csr_matrix((np.ones(S * A), (np.arange(S * A), np.repeat(np.arange(S), A))), shape=(S * A, S))
-        B = (E - mdp.gamma * mdp.T).tocsr()
-        B.sum_duplicates()
-        B.sort_indices()
-        mdp._cache["bellman_rows"] = B
-    return mdp._cache["bellman_rows"]
+    return mdp.bellman_rows
+
+
+def policy_factor(mdp: MDP, policy: np.ndarray) -> BellmanFactor:
+    """The solver of I - gamma P_pi for a checked policy (S, A): values and Eq. 5."""
+    return BellmanFactor(bellman_matrix(mdp, policy))
 
 
 def evaluate(mdp: MDP, policy: np.ndarray, reward) -> np.ndarray:
@@ -138,8 +133,7 @@ def evaluate(mdp: MDP, policy: np.ndarray, reward) -> np.ndarray:
     pi = mdp.check_policy(policy)
     r = mdp.reward_vector(reward).reshape(mdp.n_states, mdp.n_actions)
     r_pi = (pi * r).sum(axis=1)
-    M = sp.identity(mdp.n_states, format="csr") - mdp.gamma * transition_under(mdp, pi)
-    return _solve(M, r_pi)
+    return policy_factor(mdp, pi).values(r_pi)
 
 
 def occupancy(mdp: MDP, policy: np.ndarray) -> np.ndarray:
@@ -148,15 +142,12 @@ def occupancy(mdp: MDP, policy: np.ndarray) -> np.ndarray:
     mu(s) solves mu = alpha + gamma P_pi^T mu; mu(s, a) = mu(s) pi(s, a). Sums to 1/(1-gamma).
     """
     pi = mdp.check_policy(policy)
-    M = sp.identity(mdp.n_states, format="csr") - mdp.gamma * transition_under(mdp, pi).T
-    mu_s = _solve(M, mdp.initial)
-    mu_s = np.maximum(mu_s, 0.0)  # round-off only: the exact solution is non-negative
-    return mu_s[:, None] * pi
+    return state_action_occupancy(policy_factor(mdp, pi).occupancy(mdp.initial), pi)
 
 
 def feature_expectations(mdp: MDP, policy: np.ndarray) -> np.ndarray:
     """v_pi (k,) = F mu_pi (Eq. 6)."""
-    return np.asarray(mdp.F.T @ occupancy(mdp, policy).reshape(-1)).ravel()
+    return feature_counts(mdp, occupancy(mdp, policy))
 
 
 def policy_value(mdp: MDP, policy: np.ndarray, reward) -> float:
@@ -199,10 +190,10 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
         actions[f_states] = np.argmax(f_rows, axis=1)
     mix_states, mix_rows = f_states[stochastic], f_rows[stochastic]
     R = r.reshape(S, A)
-    B = bellman_rows(mdp)
+    B = mdp.bellman_rows
     arange = np.arange(S)
     if mix_states.size:
-        B_mix = (mdp.policy_matrix(_embed_rows(S, A, mix_states, mix_rows)) @ B).tocsr()[mix_states]
+        B_mix = (policy_rows(mix_rows, mix_states, S) @ B).tocsr()
         r_mix = (mix_rows * R[mix_states]).sum(axis=1)
     for it in range(1, max_iter + 1):
         rows = arange * A + actions
@@ -226,13 +217,6 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
             return Plan(pi, actions, V, Q, float(mdp.initial @ V), it, lu)
         actions = np.where(improve, best, actions)
     raise RuntimeError(f"policy iteration did not converge in {max_iter} iterations")
-
-
-def _embed_rows(S: int, A: int, states: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    pi = np.zeros((S, A))
-    pi[:, 0] = 1.0
-    pi[states] = rows
-    return pi
 
 
 def _replace_rows(P: sp.csr_matrix, states: np.ndarray, rows: sp.csr_matrix) -> sp.csr_matrix:
@@ -284,11 +268,7 @@ def solve_many(
         actions[:, f_states] = np.argmax(f_rows, axis=1)
     # Rows of P_pi and r_pi for fixed states do not change between sweeps.
     if f_states.size:
-        Pi_fixed = sp.csr_matrix(
-            (f_rows.reshape(-1), (np.repeat(np.arange(f_states.size), A), (f_states[:, None] * A + np.arange(A)).reshape(-1))),
-            shape=(f_states.size, S * A),
-        )
-        P_fixed = (Pi_fixed @ mdp.T).tocsr()
+        P_fixed = (policy_rows(f_rows, f_states, S) @ mdp.T).tocsr()
         r_fixed = np.einsum("na,nak->kn", f_rows, R.reshape(S, A, k)[f_states])  # (k, n)
     V = np.zeros((k, S))
     active = np.arange(k)

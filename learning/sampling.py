@@ -3,25 +3,32 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
-from .mdp import MDP, Trajectory
+from .mdp import MDP, Trajectory, start_distribution
+from .validate import integer
 
 
-def _sample_rows(mdp: MDP, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Next states for transition rows ``s*A + a`` (vectorised inverse-CDF on CSR data)."""
-    T = mdp.T
-    if "cum" not in mdp._cache:
-        mdp._cache["cum"] = np.cumsum(T.data)
-    cum = mdp._cache["cum"]
-    lo, hi = T.indptr[rows], T.indptr[rows + 1]
+def sample_rows(M: sp.csr_matrix, rows: np.ndarray, rng: np.random.Generator,
+                cumulative: np.ndarray | None = None) -> np.ndarray:
+    """A column of each of ``rows`` of the CSR matrix ``M``, drawn proportionally to the
+    row's entries (vectorised inverse CDF on the CSR data); ``cumulative`` is
+    ``np.cumsum(M.data)`` if already known (``MDP.transition_cdf`` for ``M = T``)."""
+    cum = np.cumsum(M.data) if cumulative is None else cumulative
+    lo, hi = M.indptr[rows], M.indptr[rows + 1]
     base = np.where(lo > 0, cum[np.maximum(lo - 1, 0)], 0.0)
     u = rng.random(rows.size)
     pos = np.searchsorted(cum, base + u * (cum[hi - 1] - base), side="right")
-    pos = np.clip(pos, lo, hi - 1)
-    return T.indices[pos]
+    return M.indices[np.clip(pos, lo, hi - 1)]
 
 
-def _sample_actions(policy: np.ndarray, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def next_states(mdp: MDP, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Next states (n,) drawn from T for the transition rows ``s*A + a`` (n,)."""
+    return sample_rows(mdp.T, rows, rng, mdp.transition_cdf)
+
+
+def sample_actions(policy: np.ndarray, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """An action (n,) for each of ``states`` (n,), drawn from the rows of ``policy`` (S, A)."""
     cdf = np.cumsum(policy[states], axis=1)
     u = rng.random(states.size)[:, None] * cdf[:, -1:]
     return np.minimum((u >= cdf).sum(axis=1), policy.shape[1] - 1)
@@ -35,22 +42,20 @@ def sample_trajectories(
     Start states are drawn from ``mdp.initial`` unless ``start`` gives one state.
     """
     pi = mdp.check_policy(policy)
-    if n < 1 or horizon < 1:
-        raise ValueError(f"need n >= 1 and horizon >= 1, got n={n}, horizon={horizon}")
+    n, horizon = integer("n", n, minimum=1), integer("horizon", horizon, minimum=1)
     rng = np.random.default_rng(seed)
     S, A = mdp.n_states, mdp.n_actions
     if start is None:
         states = rng.choice(S, size=n, p=mdp.initial)
     else:
-        if not 0 <= int(start) < S:
-            raise ValueError(f"start state {start} out of range [0, {S})")
+        start_distribution(mdp, integer("start", start))  # range check
         states = np.full(n, int(start))
     traj_s = np.empty((horizon, n), dtype=np.int64)
     traj_a = np.empty((horizon, n), dtype=np.int64)
     for t in range(horizon):
-        actions = _sample_actions(pi, states, rng)
+        actions = sample_actions(pi, states, rng)
         traj_s[t], traj_a[t] = states, actions
-        states = _sample_rows(mdp, states * A + actions, rng)
+        states = next_states(mdp, states * A + actions, rng)
     return [list(zip(traj_s[:, m].tolist(), traj_a[:, m].tolist())) for m in range(n)]
 
 

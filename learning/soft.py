@@ -33,11 +33,12 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.special import xlogy
 
-from .mdp import MDP, fixed_rows
+from .flow import bellman_matrix, feature_counts, state_action_occupancy
+from .mdp import MDP, FixedRows, fixed_rows
+from .planning import BellmanFactor
+from .validate import integer, non_negative, one_of, positive
 
 
 class SoftPlan(NamedTuple):
@@ -46,7 +47,7 @@ class SoftPlan(NamedTuple):
     ``policy`` (S, A) is the last *evaluated* policy: ``V`` (S,) is its exact soft value
     (reward plus tau times entropy, discounted), ``Q`` (S, A) the matching soft Q; ``value``
     = alpha . V; ``residual`` the sup-norm soft Bellman residual of V at exit; ``iterations``
-    the number of exact evaluations; ``lu`` the factorisation of (I - gamma P_pi), reused for
+    the number of exact evaluations; ``factor`` the solver of (I - gamma P_pi), reused for
     the occupancy (Eq. 5 is its transpose system).
     """
 
@@ -56,19 +57,7 @@ class SoftPlan(NamedTuple):
     value: float
     residual: float
     iterations: int
-    lu: spla.SuperLU
-
-
-class FixedRows(NamedTuple):
-    """Forced rows already normalised by ``learning.mdp.fixed_rows``: pass one to
-    ``soft_solve`` to skip re-validating the same ``fixed`` at every gradient step."""
-
-    states: np.ndarray
-    rows: np.ndarray
-
-    @classmethod
-    def of(cls, mdp: MDP, fixed) -> "FixedRows":
-        return cls(*fixed_rows(mdp, fixed))
+    factor: BellmanFactor
 
 
 def _softmax(Q: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
@@ -77,13 +66,6 @@ def _softmax(Q: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
     z = np.exp((Q - top) / tau)
     total = z.sum(axis=1, keepdims=True)
     return z / total, (top + tau * np.log(total))[:, 0]
-
-
-def _policy_transitions(mdp: MDP, pi: np.ndarray) -> sp.csr_matrix:
-    """P_pi = Pi T with Pi (S, S*A) built straight from its CSR arrays (row s holds A entries)."""
-    S, A = mdp.n_states, mdp.n_actions
-    Pi = sp.csr_matrix((pi.reshape(-1), np.arange(S * A), np.arange(0, S * A + 1, A)), shape=(S, S * A))
-    return (Pi @ mdp.T).tocsr()
 
 
 def soft_solve(
@@ -105,14 +87,13 @@ def soft_solve(
     Stops when the sup-norm soft Bellman residual is below
     ``tol * max(1, |V|_inf)``.
     """
-    tau = float(temperature)
-    if not np.isfinite(tau) or tau <= 0:
-        raise ValueError(f"temperature must be a positive number, got {temperature!r}")
-    if fixed_entropy not in ("own", "max"):
-        raise ValueError(f"fixed_entropy must be 'own' or 'max', got {fixed_entropy!r}")
+    tau = positive("temperature", temperature)
+    one_of("fixed_entropy", fixed_entropy, ("own", "max"))
+    tol = non_negative("tol", tol)
+    max_iter = integer("max_iter", max_iter, minimum=1)
     S, A = mdp.n_states, mdp.n_actions
     R = mdp.reward_vector(reward).reshape(S, A)
-    f_states, f_rows = fixed if isinstance(fixed, FixedRows) else fixed_rows(mdp, fixed)
+    f_states, f_rows = fixed_rows(mdp, fixed)
     max_credit = fixed_entropy == "max" and f_states.size > 0
     free = np.ones(S, dtype=bool)
     free[f_states] = False
@@ -125,22 +106,19 @@ def soft_solve(
         Q = R + mdp.gamma * (mdp.T @ V0).reshape(S, A)
     pi, _ = _softmax(Q, tau)
     pi[f_states] = f_rows
-    ident = sp.identity(S, format="csc")
     for it in range(1, max_iter + 1):
         # Exact evaluation with the entropy bonus: r_pi(s) = sum_a pi (R - tau log pi).
         r_pi = (pi * R).sum(axis=1) - tau * xlogy(pi, pi).sum(axis=1)
         if max_credit:
             r_pi[f_states] = (f_rows * R[f_states]).sum(axis=1) + tau * np.log(A)
-        lu = spla.splu((ident - mdp.gamma * _policy_transitions(mdp, pi)).tocsc())
-        V = lu.solve(r_pi)
-        if not np.all(np.isfinite(V)):
-            raise FloatingPointError("soft policy evaluation returned non-finite values")
+        factor = BellmanFactor(bellman_matrix(mdp, pi))
+        V = factor.values(r_pi)
         Q = R + mdp.gamma * (mdp.T @ V).reshape(S, A)
         new_pi, soft_max = _softmax(Q, tau)
         # Fixed rows satisfy their own (linear) equation exactly; only free rows have a residual.
         residual = float(np.max(np.abs(soft_max - V)[free])) if free.any() else 0.0
         if residual <= tol * max(1.0, float(np.max(np.abs(V)))):
-            return SoftPlan(pi, V, Q, float(mdp.initial @ V), residual, it, lu)
+            return SoftPlan(pi, V, Q, float(mdp.initial @ V), residual, it, factor)
         new_pi[f_states] = f_rows
         pi = new_pi
     raise RuntimeError(f"soft policy iteration did not converge in {max_iter} iterations (residual {residual:.3g})")
@@ -148,10 +126,9 @@ def soft_solve(
 
 def soft_occupancy(mdp: MDP, plan: SoftPlan) -> np.ndarray:
     """mu (S, A) of ``plan.policy`` from Eq. 5, reusing the evaluation's LU (transpose solve)."""
-    mu_s = np.maximum(plan.lu.solve(mdp.initial, trans="T"), 0.0)  # round-off only
-    return mu_s[:, None] * plan.policy
+    return state_action_occupancy(plan.factor.occupancy(mdp.initial), plan.policy)
 
 
 def soft_feature_expectations(mdp: MDP, plan: SoftPlan) -> np.ndarray:
     """v_pi (k,) = F mu_pi (Eq. 6) of the soft plan's policy, exactly."""
-    return np.asarray(mdp.F.T @ soft_occupancy(mdp, plan).reshape(-1)).ravel()
+    return feature_counts(mdp, soft_occupancy(mdp, plan))

@@ -103,7 +103,7 @@ def profile_ours(case: Case, run_dir: Path) -> list[object]:
     parts = {
         "LU factorisations (SuperLU gstrf)": own("gstrf"),
         "LU triangular solves": own("method 'solve' of"),
-        "building P_pi = Pi T (sparse products)": cumulative("soft.py", "_policy_transitions"),
+        "building P_pi = Pi T (sparse products)": cumulative("flow.py", "policy_transitions"),
         "greedy planning (policy iteration)": cumulative("planning.py", "solve"),
     }
     row = [case.name, res.iterations, res.info["soft_solves"]] + [f"{100 * v:.0f}%" for v in parts.values()]

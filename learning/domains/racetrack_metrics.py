@@ -21,6 +21,9 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from ..mdp import start_distribution
+from ..sampling import sample_actions, sample_rows
+from ..validate import integer
 from .racetrack import FINISH, OFF_ROAD, ON_ROAD, RacetrackDomain
 
 # track name -> (number of trials, trial length) of section 7.5
@@ -41,35 +44,20 @@ class RaceMetrics(NamedTuple):
     offroads_per_step_se: float = 0.0
 
 
-def _start(domain: RacetrackDomain, start) -> np.ndarray:
-    S = domain.mdp.n_states
-    if start is None:
-        return domain.mdp.initial.copy()
-    if np.ndim(start) == 0:
-        d = np.zeros(S)
-        d[int(start)] = 1.0
-        return d
-    d = np.asarray(start, dtype=float)
-    if d.shape != (S,) or abs(d.sum() - 1.0) > 1e-9 or np.any(d < 0):
-        raise ValueError("start must be a state index or a distribution over the states")
-    return d
-
-
 def _policy_rows(domain: RacetrackDomain, policy: np.ndarray) -> sp.csr_matrix:
     return domain.mdp.policy_matrix(domain.mdp.check_policy(policy))
 
 
 def race_metrics(domain: RacetrackDomain, policy: np.ndarray, horizon: int, *, start=None) -> RaceMetrics:
     """The exact expectations of the trial metrics for ``policy`` (S, A) over ``horizon`` steps."""
-    if horizon < 1:
-        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    horizon = integer("horizon", horizon, minimum=1)
     mdp, dyn = domain.mdp, domain.dynamics
     Pi = _policy_rows(domain, policy)
     P = (Pi @ mdp.T).T.tocsr()  # d_{t+1} = P d_t
     stay = (Pi @ (dyn.on_road + dyn.off_road)).T.tocsr()  # unfinished mass, first-passage
     events = np.asarray((Pi @ mdp.F).todense())  # (S, 3) P(event | s) under the policy
     r = events @ np.asarray(domain.weights, dtype=float)
-    d = _start(domain, start)
+    d = start_distribution(mdp, start)
     u = d.copy()
     reward = offroads = steps = 0.0
     for _ in range(horizon):
@@ -81,26 +69,16 @@ def race_metrics(domain: RacetrackDomain, policy: np.ndarray, horizon: int, *, s
     return RaceMetrics(reward / horizon, steps, offroads / horizon, min(1.0, max(0.0, 1.0 - float(u.sum()))))
 
 
-def _sample_in_rows(M: sp.csr_matrix, rows: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """A column of each of ``rows`` of ``M``, drawn proportionally to the row's entries."""
-    cum = np.cumsum(M.data)
-    lo, hi = M.indptr[rows], M.indptr[rows + 1]
-    base = np.where(lo > 0, cum[np.maximum(lo - 1, 0)], 0.0)
-    pos = np.searchsorted(cum, base + rng.random(rows.size) * (cum[hi - 1] - base), side="right")
-    return M.indices[np.clip(pos, lo, hi - 1)]
-
-
 def monte_carlo_race_metrics(
     domain: RacetrackDomain, policy: np.ndarray, horizon: int, *, trials: int = 1000, seed=0, start=None
 ) -> RaceMetrics:
     """The paper's estimate: ``trials`` independent trials of ``horizon`` steps (seeded)."""
-    if horizon < 1 or trials < 1:
-        raise ValueError(f"need horizon >= 1 and trials >= 1, got {horizon}, {trials}")
+    horizon, trials = integer("horizon", horizon, minimum=1), integer("trials", trials, minimum=1)
     mdp, dyn = domain.mdp, domain.dynamics
     pi = mdp.check_policy(policy)
     A = mdp.n_actions
     rng = np.random.default_rng(seed)
-    d0 = _start(domain, start)
+    d0 = start_distribution(mdp, start)
     off_sum = np.asarray(dyn.off_road.sum(axis=1)).ravel()
     w = np.asarray(domain.weights, dtype=float)
     states = rng.choice(mdp.n_states, size=trials, p=d0)
@@ -109,8 +87,7 @@ def monte_carlo_race_metrics(
     first = np.full(trials, float(horizon))
     finished = np.zeros(trials, dtype=bool)
     for t in range(horizon):
-        cdf = np.cumsum(pi[states], axis=1)
-        actions = np.minimum((rng.random(trials)[:, None] * cdf[:, -1:] >= cdf).sum(axis=1), A - 1)
+        actions = sample_actions(pi, states, rng)
         rows = states * A + actions
         u = rng.random(trials)
         fin = u < dyn.finish[rows]
@@ -123,9 +100,9 @@ def monte_carlo_race_metrics(
         finished |= fin
         nxt = np.empty(trials, dtype=np.int64)
         if on.any():
-            nxt[on] = _sample_in_rows(dyn.on_road, rows[on], rng)
+            nxt[on] = sample_rows(dyn.on_road, rows[on], rng)
         if off.any():
-            nxt[off] = _sample_in_rows(dyn.off_road, rows[off], rng)
+            nxt[off] = sample_rows(dyn.off_road, rows[off], rng)
         if fin.any():
             rho = mdp.initial if domain.restart is None else domain.restart
             nxt[fin] = rng.choice(mdp.n_states, size=int(fin.sum()), p=rho)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..mdp import MDP, empirical_policy
 from .knn import votes_to_policy
-from .local_mdp import canonical_form, local_models, local_states, local_transitions, signature
+from .local_mdp import canonical_form, forget_local_models, local_models, local_states, local_transitions, signature
 from .nearest import nearest_votes
 from .transfer_lp import transfer_error, transfer_within
 
@@ -44,8 +44,7 @@ def clear_caches(mdp: MDP | None = None) -> None:
     """Forget the cached Eq. 24 errors (and ``mdp``'s cached local MDPs): for cold timings."""
     _ERRORS.clear()
     if mdp is not None:
-        for key in [k for k in mdp._cache if isinstance(k, tuple) and k and k[0] == "local_models"]:
-            del mdp._cache[key]
+        forget_local_models(mdp)
 
 
 def _pair_error(key_u: bytes, key_d: bytes, model_u: np.ndarray, model_d: np.ndarray, epsilon: float) -> tuple[float, bool]:

@@ -14,6 +14,8 @@ the MDP under that labelling): equal signatures therefore imply a transfer error
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -108,11 +110,20 @@ def signature(canonical: np.ndarray) -> bytes:
 
 
 def local_models(mdp: MDP, distance: int) -> "LocalModels":
-    """``LocalModels(mdp, distance)``, cached on the MDP (its transitions never change)."""
-    key = ("local_models", int(distance))
-    if key not in mdp._cache:
-        mdp._cache[key] = LocalModels(mdp, distance)
-    return mdp._cache[key]
+    """``LocalModels(mdp, distance)``, kept while ``mdp`` lives (an MDP never changes)."""
+    per_distance = _LOCAL_MODELS.setdefault(mdp, {})
+    if int(distance) not in per_distance:
+        per_distance[int(distance)] = LocalModels(mdp, distance)
+    return per_distance[int(distance)]
+
+
+def forget_local_models(mdp: MDP) -> None:
+    """Drop the local models kept for ``mdp`` (for cold timings)."""
+    _LOCAL_MODELS.pop(mdp, None)
+
+
+# MDP -> {distance: LocalModels}; weak keys, so a model is freed with its MDP.
+_LOCAL_MODELS: "weakref.WeakKeyDictionary[MDP, dict[int, LocalModels]]" = weakref.WeakKeyDictionary()
 
 
 class LocalModels:

@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
+from ..flow import flow_rows, state_indicator
 from ..mdp import MDP, empirical_policy
 from .knn import _check_coordinates
 
@@ -103,8 +104,8 @@ def _regression_lp(mdp: MDP, demos, phi: np.ndarray) -> _RegressionLP:
     n = n_free + visited.size
     columns = sp.csr_matrix((weight[used], (pairs[used], column[used])), shape=(S * A, n))
     state_of = np.concatenate([np.repeat(free, A), visited])
-    states = sp.csr_matrix((np.ones(n), (state_of, np.arange(n))), shape=(S, n))
-    flow = (states - mdp.gamma * (mdp.T_transposed @ columns)).tocsr()
+    states = state_indicator(state_of, S)
+    flow = flow_rows(mdp, states, columns)
     return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float), columns)
 
 
