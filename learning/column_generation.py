@@ -27,6 +27,7 @@ from scipy.optimize import linprog
 from .errors import SolverError
 from .mdp import MDP
 from .planning import Plan, solve
+from .validate import integer, non_negative, real, vector
 
 
 class ColumnGenerationResult(NamedTuple):
@@ -80,8 +81,11 @@ def max_margin_columns(mdp: MDP, expert_features: np.ndarray, *, tol: float = 1e
     when k is large; when a smoothed price finds no improving column, the master's own
     prices are tried, and the loop stops when they find none either or the bounds meet.
     """
-    vE = np.asarray(expert_features, dtype=float)
     k = mdp.n_features
+    vE = vector("expert_features", expert_features, k)
+    tol, max_iter = non_negative("tol", tol), integer("max_iter", max_iter, minimum=1)
+    if not 0.0 <= real("smoothing", smoothing) < 1.0:
+        raise ValueError(f"smoothing must be in [0, 1), got {smoothing!r}")
     plans: list[Plan] = []
     Phi = np.zeros((0, k))
     # One column per feature (reward = f_i) makes the first master informative in every

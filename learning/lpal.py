@@ -15,7 +15,7 @@ from .mdp import MDP, expert_fixed, with_initial
 from .planning import solve_many
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
-from .validate import one_of
+from .validate import one_of, vector
 
 
 def flow_constraints(mdp: MDP) -> sp.csr_matrix:
@@ -61,11 +61,7 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     when the optimum is not unique.
     """
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
-    vE = np.asarray(expert_features, dtype=float)
-    if vE.shape != (k,):
-        raise ValueError(f"expert_features must have shape ({k},), got {vE.shape}")
-    if not np.all(np.isfinite(vE)):
-        raise ValueError("expert_features contain NaN or infinite values")
+    vE = vector("expert_features", expert_features, k)
     one_of("solver", solver, SOLVERS)
     if solver == "columns" or (solver == "auto" and _prefer_columns(S, k)):
         res = max_margin_columns(mdp, vE)

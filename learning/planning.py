@@ -13,6 +13,7 @@ import scipy.sparse.linalg as spla
 
 from .flow import bellman_matrix, feature_counts, policy_rows, policy_transitions, state_action_occupancy
 from .mdp import MDP, fixed_rows
+from .validate import integer
 
 # Improvement threshold of policy iteration, relative to the value scale: an action only
 # replaces the current one if it is better by more than this, so ties never cycle.
@@ -177,6 +178,7 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
     previous Plan (its actions and values warm-start the iteration), actions (S,) or a
     policy (S, A).
     """
+    max_iter = integer("max_iter", max_iter, minimum=1)
     S, A = mdp.n_states, mdp.n_actions
     r = mdp.reward_vector(reward)
     V = init.V if isinstance(init, Plan) else None
@@ -248,6 +250,8 @@ def solve_many(
     iteration close to the optimum before the first exact solve; the result is exact
     regardless. Returns ``(actions (k, S), V (k, S))``; fixed states follow ``fixed``.
     """
+    warm_sweeps = integer("warm_sweeps", warm_sweeps, minimum=0)
+    max_iter = integer("max_iter", max_iter, minimum=1)
     S, A = mdp.n_states, mdp.n_actions
     R = np.asarray(rewards, dtype=float).reshape(S * A, -1)
     k = R.shape[1]

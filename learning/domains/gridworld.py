@@ -8,6 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..mdp import MDP
+from ..validate import integer, real
 
 # Compass actions: (dx, dy)
 MOVES = np.array([(0, 1), (1, 0), (0, -1), (-1, 0)])  # north, east, south, west
@@ -65,10 +66,10 @@ def gridworld(size: int, regions: int, *, failure: float = 0.3, gamma: float = 0
     one indicator feature per square region, random weights drawn from ``seed``."""
     from . import Domain
 
-    if size < 1:
-        raise ValueError(f"size must be >= 1, got {size}")
-    if not 0.0 <= failure <= 1.0:
+    size = integer("size", size, minimum=1)
+    if not 0.0 <= real("failure", failure) <= 1.0:
         raise ValueError(f"failure must be a probability, got {failure}")
+    integer("regions", regions, minimum=1)
     S = size * size
     initial = np.zeros(S)
     initial[0] = 1.0

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..mdp import MDP, empirical_policy
 from .knn import votes_to_policy
+from ..validate import integer, non_negative
 from .local_mdp import canonical_form, forget_local_models, local_models, local_states, local_transitions, signature
 from .nearest import nearest_votes
 from .transfer_lp import transfer_error, transfer_within
@@ -78,10 +79,9 @@ def local_similarity(mdp: MDP, s: int, s_prime: int, distance: int = 1) -> float
     identical up to relabelling return exactly 0 without solving the LP.
     """
     for name, state in (("s", s), ("s_prime", s_prime)):
-        if int(state) != state or not 0 <= int(state) < mdp.n_states:
+        if not 0 <= integer(name, state) < mdp.n_states:
             raise ValueError(f"{name} = {state!r} is not a state of the MDP (0..{mdp.n_states - 1})")
-    if int(distance) != distance or distance < 1:
-        raise ValueError(f"distance must be an integer >= 1, got {distance!r}")
+    distance = integer("distance", distance, minimum=1)
     a = canonical_form(local_transitions(mdp, local_states(mdp.successors, int(s), int(distance))))
     b = canonical_form(local_transitions(mdp, local_states(mdp.successors, int(s_prime), int(distance))))
     if signature(a) == signature(b):
@@ -117,11 +117,9 @@ def soft_local_homomorphism_with_stats(
     mdp: MDP, demos, *, distance: int = 1, epsilon: float = 0.0
 ) -> tuple[np.ndarray, HomomorphismStats]:
     """``soft_local_homomorphism`` plus its ``HomomorphismStats`` (for benchmarks and tests)."""
-    if not np.isscalar(epsilon) or not np.isfinite(epsilon) or epsilon < 0:
-        raise ValueError(f"epsilon must be a finite number >= 0, got {epsilon!r}")
+    epsilon = non_negative("epsilon", epsilon)
+    distance = integer("distance", distance, minimum=1)
     policy, visited = empirical_policy(mdp, demos)
-    if int(distance) != distance or distance < 1:
-        raise ValueError(f"distance must be an integer >= 1, got {distance!r}")
     models = local_models(mdp, int(distance))
     stats = HomomorphismStats(n_classes=len(models.models))
     unvisited = np.setdiff1d(np.arange(mdp.n_states), visited)

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..mdp import MDP
+from ..validate import integer
 
 # Probabilities are compared after rounding to this many decimals, so that the same
 # probability reached by different float sums (e.g. redirected mass) compares equal.
@@ -135,9 +136,7 @@ class LocalModels:
     """
 
     def __init__(self, mdp: MDP, distance: int, states: np.ndarray | None = None):
-        if int(distance) != distance or distance < 1:
-            raise ValueError(f"distance must be an integer >= 1, got {distance!r}")
-        self.distance = int(distance)
+        self.distance = integer("distance", distance, minimum=1)
         states = np.arange(mdp.n_states) if states is None else np.asarray(states, dtype=np.int64)
         succ = mdp.successors
         raw_cache: dict[bytes, int] = {}

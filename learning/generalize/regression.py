@@ -18,6 +18,7 @@ from scipy.optimize import linprog
 
 from ..flow import flow_rows, state_indicator
 from ..mdp import MDP, empirical_policy
+from ..validate import integer, one_of
 from .knn import _check_coordinates
 
 # Occupancy below this (relative to the total 1/(1-gamma)) counts as mu(s) = 0 in Eq. 12.
@@ -65,10 +66,8 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, sol
 def regression_occupancy(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2,
                          solver: str = "clarabel") -> tuple[np.ndarray, np.ndarray]:
     """The section 7.2 LP's optimum: (mu (S, A), polynomial coefficients alpha (p,))."""
-    if int(degree) != degree or degree < 0:
-        raise ValueError(f"degree must be an integer >= 0, got {degree!r}")
-    if solver not in _SOLVERS:
-        raise ValueError(f"solver must be one of {sorted(_SOLVERS)}, got {solver!r}")
+    degree = integer("degree", degree, minimum=0)
+    one_of("solver", solver, sorted(_SOLVERS))
     coords = _check_coordinates(coordinates, mdp.n_states)
     lp = _regression_lp(mdp, demos, polynomial_features(coords, int(degree)))
     x, theta = _SOLVERS[solver](lp)
