@@ -11,8 +11,8 @@ from .mmp import bootstrapped_mmp, mmp
 from .planning import Plan, evaluate, feature_expectations, occupancy, plan, policy_value, solve, solve_many
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations, sample_trajectories
-from .maxent import bootstrapped_maxent_irl, maxent_irl  # issue 7
-from . import generalize  # noqa: E402,F401  (issue 3: policy generalisers of section 6)
+from .maxent import bootstrapped_maxent_irl, maxent_irl
+from . import generalize  # noqa: E402,F401  (the policy generalisers of section 6)
 
 __all__ = [
     "MDP", "LearnerResult", "Plan", "SolverError", "average_reward", "bootstrapped_lpal",

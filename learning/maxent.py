@@ -23,8 +23,7 @@ is, like Eq. 17, a difference of two convex functions (no longer convex); its gr
 (1 - gamma) * (v_pi(w) - v_piE(w)) + l2 * w. By default the expert's fixed rows are credited
 the largest entropy bonus, tau log |A| (``fixed_entropy="max"``, see ``learning.soft``): with
 their own (zero) entropy, demonstrated states would look worse than free ones to the soft
-completion, which then avoids them and the gradient rewards whatever features it flees to
-(measured on the 16x16 gridworld: 0.57 of the expert's reward instead of 1.00).
+completion, which then avoids them and the gradient rewards whatever features it flees to.
 """
 
 from __future__ import annotations
@@ -83,8 +82,7 @@ def _lbfgs(fun: Callable[[np.ndarray], tuple[float, np.ndarray]], w0: np.ndarray
     """L-BFGS (two-loop recursion, Barzilai-Borwein initial scaling) with Armijo backtracking.
 
     Our own, in numpy, rather than scipy's L-BFGS-B: with k of tens to hundreds, its inner
-    BLAS calls cost more than our whole objective on a busy machine (threads spinning up,
-    ~20 ms a call seen here). Curvature pairs with s.y <= 0 (possible on the nonconvex
+    BLAS calls cost more than our whole objective on a busy machine (threads spinning up). Curvature pairs with s.y <= 0 (possible on the nonconvex
     bootstrapped objective) are skipped, and a non-descent direction restarts from -g.
     """
     w = w0.copy()

@@ -63,15 +63,15 @@ def _check_finite(x: np.ndarray) -> np.ndarray:
 # minimum-degree ordering keeps the fill-in of grid-like transition graphs low.
 _LU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 # For the block-diagonal systems of solve_many the minimum-degree ordering of the whole
-# matrix costs more than it saves (measured); COLAMD orders the blocks faster.
+# matrix costs more than it saves; COLAMD orders the blocks faster.
 _BLOCK_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0)
 
 
 # A warm-started Krylov solve must reach this relative residual to stand in for the LU.
 _KRYLOV_RTOL = 1e-13
 _KRYLOV_MAXITER = 100
-# Below this many states SuperLU is faster than even a warm-started Krylov solve (measured:
-# gridworlds of 256-2304 states lose, the 5100/5900-state racetracks and 128x128 gain).
+# Below this many states SuperLU is faster than even a warm-started Krylov solve (gridworlds of
+# 256-2304 states are faster with the LU; the 5100/5900-state racetracks and 128x128 with Krylov).
 _KRYLOV_MIN_STATES = 4000
 
 
@@ -82,8 +82,8 @@ class BellmanFactor:
     M^T x = alpha (the flow equations of Eq. 5). With a warm start ``x0`` (the previous
     policy's solution inside a policy iteration or a subgradient loop) a BiCGSTAB solve to
     a relative residual of 1e-13 is tried first: successive policies differ in few states,
-    so it converges in a few sparse products, where SuperLU's symbolic analysis of a
-    5900-state racetrack costs ~10 ms per policy. If it does not get there within
+    so it converges in a few sparse products, cheaper on large models than SuperLU's
+    factorisation of every new policy. If it does not get there within
     ``_KRYLOV_MAXITER`` iterations, or the system is small, the sparse LU (built once,
     lazily) answers.
     """

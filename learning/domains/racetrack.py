@@ -9,7 +9,7 @@ State space
     ``track.road_cells`` (sorted by ``(y, x)``). There is no extra absorbing state: see
     "Finishing" below.
 
-Actions (shared with the MuJoCo car, issues 5-6)
+Actions (shared with the MuJoCo car of ``sim``)
     0 = nothing, 1 = vx += 1, 2 = vx -= 1, 3 = vy += 1, 4 = vy -= 1 (never both axes);
     levels are clipped to [-2, 2].
 
@@ -50,7 +50,7 @@ Features (Eq. 1)
     weights are ``(5, 0, 200)``, so ``R(s, a) = 5 P(on-road) + 200 P(finish)`` is exactly the
     expected reward of the step. :func:`build_racetrack_mdp` builds the MDP from on-road and
     off-road next-state matrices and the finish probabilities, so a model estimated from
-    the physics (issue 6) gets the very same feature definition.
+    the physics (``abstraction``) gets the very same feature definition.
 """
 
 from __future__ import annotations

@@ -47,8 +47,8 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, sol
     The policy is Eq. 12 of the LP's occupancy (uniform where mu(s) = 0), and exactly the
     empirical pi^E on S^E. ``solver`` is "clarabel" (interior point, the default; it
     returns a point inside the optimal face, and falls back to HiGHS if it does not reach
-    its tolerances) or "highs" (dual simplex: an optimal vertex, 4-15x slower from 24x24
-    up). Both reach the same optimal misfit, but where the optimum is not unique they
+    its tolerances) or "highs" (dual simplex: an optimal vertex, several times slower on
+    large grids). Both reach the same optimal misfit, but where the optimum is not unique they
     return different optimal occupancies, hence different policies. Raises ValueError on
     bad input and RuntimeError naming the solvers' status if the LP fails.
     """
@@ -132,7 +132,7 @@ def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     # Clarabel's "auto" picks the multithreaded faer factorisation from a few thousand states,
-    # which is 4x slower than QDLDL on the racetrack's KKT systems and no faster on grids.
+    # which is slower than QDLDL on the racetrack's KKT systems and no faster on grids.
     settings.direct_solve_method = "qdldl"
     solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
                                       [clarabel.ZeroConeT(2 * S), clarabel.NonnegativeConeT(signed.size)], settings).solve()

@@ -8,9 +8,8 @@ trivially: mapping every state onto an absorbing state of M^{s',d} preserves all
 transitions (both sides equal 1 in that column, 0 elsewhere) whatever s looks like.
 
 The LPs are tiny (25 + 1 variables on a grid), so building them densely and calling HiGHS
-directly matters: measured per LP on the 8x8 grid's local MDPs, 2.2 ms here against 5.4 ms
-through scipy.optimize.linprog and 8.4 ms re-solving a cvxpy problem with Parameters
-(experiments/bench/bench_generalizers.py repeats the measurement).
+directly matters: the per-call overhead of scipy.optimize.linprog or a cvxpy problem with
+Parameters exceeds the solve (experiments/bench/bench_generalizers.py compares them).
 """
 
 from __future__ import annotations
@@ -39,8 +38,7 @@ def _solver() -> highspy.Highs:
             os.dup2(saved, 1)
             os.close(saved)
         _SOLVER.setOptionValue("output_flag", False)
-        # presolve costs more than it saves on LPs of a few dozen variables (measured: 1.7 -> 1.0
-        # ms per racetrack LP, the same optima to 1e-13)
+        # presolve costs more than it saves on LPs of a few dozen variables (same optima)
         _SOLVER.setOptionValue("presolve", "off")
     return _SOLVER
 
@@ -148,8 +146,7 @@ def _equalities_too_far(rows: np.ndarray, n_residual: int, m: int, epsilon: floa
 def transfer_within(local: np.ndarray, other: np.ndarray, epsilon: float) -> bool:
     """Whether the optimal e of Eq. 24 is at most ``epsilon``: the feasibility problem with e
     fixed (-epsilon <= residual <= epsilon as ranged rows), half the rows of the LP and no
-    objective, which is all Algorithm 1 asks of a pair (measured 0.49 against 0.74 ms per
-    racetrack pair). Raises RuntimeError on any HiGHS status but optimal or infeasible.
+    objective, which is all Algorithm 1 asks of a pair. Raises RuntimeError on any HiGHS status but optimal or infeasible.
     """
     residual, n, m = _residual(local, other)
     rows = np.vstack([residual, _row_sums(n, m)])
