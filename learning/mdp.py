@@ -137,20 +137,7 @@ class MDP:
 
     def check_policy(self, policy) -> np.ndarray:
         """Validate a policy: (S, A), finite, non-negative rows summing to 1."""
-        pi = np.asarray(policy, dtype=float)
-        if pi.shape != (self.n_states, self.n_actions):
-            raise ValueError(f"policy must have shape ({self.n_states}, {self.n_actions}), got {pi.shape}")
-        if not np.all(np.isfinite(pi)):
-            bad = int(np.argwhere(~np.isfinite(pi))[0][0])
-            raise ValueError(f"policy is not finite at state {bad}")
-        if np.any(pi < 0):
-            s, a = np.argwhere(pi < 0)[0]
-            raise ValueError(f"policy is negative at state {s}, action {a}")
-        sums = pi.sum(axis=1)
-        bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
-        if bad.size:
-            raise ValueError(f"policy row of state {bad[0]} sums to {sums[bad[0]]:.12g}, not 1")
-        return pi
+        return check_policy_matrix(policy, shape=(self.n_states, self.n_actions))
 
     def check_demonstrations(self, demos: Sequence[Sequence[tuple[int, int]]]) -> list[np.ndarray]:
         """Validate demonstrations (lists of (state, action) pairs); returns (H, 2) int arrays."""
@@ -182,6 +169,27 @@ class MDP:
 
     def __repr__(self) -> str:
         return f"MDP(n_states={self.n_states}, n_actions={self.n_actions}, n_features={self.n_features}, gamma={self.gamma})"
+
+
+def check_policy_matrix(policy, *, name: str = "policy", shape: tuple[int, int] | None = None) -> np.ndarray:
+    """``policy`` as a float (S, A) array of finite, non-negative rows summing to 1
+    (of shape ``shape`` when given); ValueError naming the first bad state otherwise."""
+    pi = np.asarray(policy, dtype=float)
+    if shape is not None and pi.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {pi.shape}")
+    if pi.ndim != 2 or pi.shape[1] == 0:
+        raise ValueError(f"{name} must be an (S, A) matrix, got shape {pi.shape}")
+    if not np.all(np.isfinite(pi)):
+        bad = int(np.argwhere(~np.isfinite(pi))[0][0])
+        raise ValueError(f"{name} is not finite at state {bad}")
+    if np.any(pi < 0):
+        s, a = np.argwhere(pi < 0)[0]
+        raise ValueError(f"{name} is negative at state {s}, action {a}")
+    sums = pi.sum(axis=1)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
+    if bad.size:
+        raise ValueError(f"{name} row of state {bad[0]} sums to {sums[bad[0]]:.12g}, not 1")
+    return pi
 
 
 def _read_only(x):
