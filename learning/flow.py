@@ -39,9 +39,9 @@ def policy_rows(rows: np.ndarray, states: np.ndarray, n_states: int) -> sp.csr_m
     n, A = rows.shape
     flat = np.asarray(rows, dtype=float).reshape(-1)
     keep = flat != 0
-    r = np.repeat(np.arange(n), A)[keep]
-    c = (np.asarray(states, dtype=np.int64)[:, None] * A + np.arange(A)).reshape(-1)[keep]
-    return sp.csr_matrix((flat[keep], (r, c)), shape=(n, n_states * A))
+    columns = (np.asarray(states, dtype=np.int64)[:, None] * A + np.arange(A)).reshape(-1)
+    indptr = np.concatenate([[0], np.cumsum(keep.reshape(n, A).sum(axis=1))])
+    return sp.csr_matrix((flat[keep], columns[keep], indptr), shape=(n, n_states * A))
 
 
 def policy_transitions(mdp: "MDP", policy: np.ndarray) -> sp.csr_matrix:
