@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .flow import policy_transitions
-from .mdp import MDP, start_distribution
+from .mdp import MDP, parse_start
 from .sampling import next_states, sample_actions
 from .validate import integer
 
@@ -21,7 +21,7 @@ def average_reward(mdp: MDP, policy: np.ndarray, reward, horizon: int, *, start=
     r = mdp.reward_vector(reward).reshape(mdp.n_states, mdp.n_actions)
     r_pi = (pi * r).sum(axis=1)
     PT = policy_transitions(mdp, pi).T.tocsr()
-    d = start_distribution(mdp, start)
+    d = parse_start(mdp, start)
     total = 0.0
     for _ in range(horizon):
         total += float(d @ r_pi)
@@ -40,7 +40,7 @@ def monte_carlo_average_reward(
     horizon, trials = integer("horizon", horizon, minimum=1), integer("trials", trials, minimum=1)
     r = mdp.reward_vector(reward).reshape(mdp.n_states, mdp.n_actions)
     rng = np.random.default_rng(seed)
-    d = start_distribution(mdp, start)
+    d = parse_start(mdp, start)
     states = rng.choice(mdp.n_states, size=trials, p=d)
     totals = np.zeros(trials)
     for _ in range(horizon):

@@ -403,7 +403,7 @@ def with_initial(mdp: MDP, demos, initial) -> MDP:
     return mdp.replace_initial(initial)
 
 
-def start_distribution(mdp: MDP, start) -> np.ndarray:
+def parse_start(mdp: MDP, start) -> np.ndarray:
     """The start distribution (S,) named by ``start``: None (the model's alpha), a state
     index, or a distribution over the states."""
     if start is None:

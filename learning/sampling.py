@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .mdp import MDP, Trajectory, start_distribution
+from .mdp import MDP, Trajectory, parse_start
 from .validate import integer
 
 
@@ -48,7 +48,7 @@ def sample_trajectories(
     if start is None:
         states = rng.choice(S, size=n, p=mdp.initial)
     else:
-        start_distribution(mdp, integer("start", start))  # range check
+        parse_start(mdp, integer("start", start))  # range check
         states = np.full(n, int(start))
     traj_s = np.empty((horizon, n), dtype=np.int64)
     traj_a = np.empty((horizon, n), dtype=np.int64)

@@ -14,7 +14,7 @@ from learning import MDP, bootstrapped_mmp, feature_expectations, hoeffding_boun
 from learning.domains import gridworld
 from learning.errors import SolverError
 from learning.flow import feature_counts, policy_transitions
-from learning.mdp import FixedRows, demonstration_starts, fixed_rows, start_distribution, with_initial
+from learning.mdp import FixedRows, demonstration_starts, fixed_rows, parse_start, with_initial
 from learning.planning import BellmanFactor
 from learning.sampling import next_states, sample_rows
 from learning.soft import soft_occupancy, soft_solve
@@ -227,12 +227,12 @@ def test_the_row_sampler_draws_each_row_in_proportion():
     np.testing.assert_allclose(freq, mdp.T[5 * 4 + 1].toarray().ravel(), atol=0.01)
 
 
-def test_start_distribution_parser():
+def test_parse_start():
     mdp, _, _ = small()
-    np.testing.assert_array_equal(start_distribution(mdp, None), mdp.initial)
-    assert start_distribution(mdp, 3)[3] == 1.0
+    np.testing.assert_array_equal(parse_start(mdp, None), mdp.initial)
+    assert parse_start(mdp, 3)[3] == 1.0
     with pytest.raises(ValueError, match=r"start state 16 out of range \[0, 16\)"):
-        start_distribution(mdp, 16)
+        parse_start(mdp, 16)
     with pytest.raises(ValueError, match="distribution over the states"):
-        start_distribution(mdp, np.ones(16))
-    assert math.isclose(start_distribution(mdp, np.full(16, 1 / 16)).sum(), 1.0)
+        parse_start(mdp, np.ones(16))
+    assert math.isclose(parse_start(mdp, np.full(16, 1 / 16)).sum(), 1.0)

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from ..mdp import start_distribution
+from ..mdp import parse_start
 from ..sampling import sample_actions, sample_rows
 from ..validate import integer
 from .racetrack import FINISH, OFF_ROAD, ON_ROAD, RacetrackDomain
@@ -57,7 +57,7 @@ def race_metrics(domain: RacetrackDomain, policy: np.ndarray, horizon: int, *, s
     stay = (Pi @ (dyn.on_road + dyn.off_road)).T.tocsr()  # unfinished mass, first-passage
     events = np.asarray((Pi @ mdp.F).todense())  # (S, 3) P(event | s) under the policy
     r = events @ np.asarray(domain.weights, dtype=float)
-    d = start_distribution(mdp, start)
+    d = parse_start(mdp, start)
     u = d.copy()
     reward = offroads = steps = 0.0
     for _ in range(horizon):
@@ -78,7 +78,7 @@ def monte_carlo_race_metrics(
     pi = mdp.check_policy(policy)
     A = mdp.n_actions
     rng = np.random.default_rng(seed)
-    d0 = start_distribution(mdp, start)
+    d0 = parse_start(mdp, start)
     off_sum = np.asarray(dyn.off_road.sum(axis=1)).ravel()
     w = np.asarray(domain.weights, dtype=float)
     states = rng.choice(mdp.n_states, size=trials, p=d0)
