@@ -12,12 +12,13 @@ import hashlib
 import io
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+
+from sim.files import atomic_write_bytes
 
 FORMAT = "apprentice.model/2"  # bumped whenever the stored arrays change
 
@@ -48,19 +49,12 @@ def unpack_csr(arrays, prefix: str) -> sp.csr_matrix:
 
 
 def save_npz(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> Path:
-    """Write ``arrays`` and a JSON ``meta`` to ``path`` atomically (temporary file, rename)."""
+    """Write ``arrays`` and a JSON ``meta`` to ``path`` atomically (temporary file, fsync, rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     np.savez_compressed(buf, format=np.array(FORMAT), meta=np.array(json.dumps(meta, sort_keys=True, default=str)), **arrays)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(buf.getvalue())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 

@@ -1,4 +1,8 @@
-"""Committed outputs: atomic writes and the provenance stamp (command, date, machine)."""
+"""Committed outputs: the provenance stamp (command, date, machine), CSV and Markdown tables.
+
+Files are written through :func:`sim.files.atomic_write_text` / ``atomic_write_bytes``
+(re-exported here), so an interrupted run never leaves a half-written file.
+"""
 
 from __future__ import annotations
 
@@ -8,35 +12,10 @@ import io
 import os
 import platform
 import sys
-import tempfile
-from pathlib import Path
 
+from sim.files import atomic_write_bytes, atomic_write_text
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and a rename.
-
-    An interrupted run never leaves a half-written file behind.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    return atomic_write_bytes(path, text.encode("utf-8"))
+__all__ = ["atomic_write_bytes", "atomic_write_text", "csv_text", "machine_description", "markdown_table", "stamp"]
 
 
 def machine_description() -> str:

@@ -3,37 +3,45 @@
 ``sim`` depends on ``models`` only.  Importing it registers ``apprentice/Racetrack-v0``
 with gymnasium (keyword arguments of ``gym.make`` go to ``RacetrackEnv``).
 See docs/sim.md for units, the physics and the file formats.
+
+The public names load their module on first use, so that ``sim.files`` (the atomic
+writes every package uses) does not pull in MuJoCo or rerun.
 """
 
-import gymnasium as _gym
+from __future__ import annotations
 
-from .actions import ACTION_NAMES, N_ACTIONS, velocity_levels
-from .driving import Trajectory, drive, load_demonstrations, save_demonstrations
-from .env import FINISH_REWARD, STEP_REWARD, WALL_REWARD, RacetrackEnv
-from .errors import SimulationError
-from .geometry import TrackGeometry
-from .physics import CarPhysics, SlipModel
-from .rollout import StepBatch, step_batch
-from .world import World, build_track
+import importlib
+
+import gymnasium as _gym
 
 ENV_ID = "apprentice/Racetrack-v0"
 if ENV_ID not in _gym.registry:
     _gym.register(id=ENV_ID, entry_point="sim.env:RacetrackEnv")
 
+# public name -> the submodule that defines it
+_HOMES = {
+    "ACTION_NAMES": "actions", "N_ACTIONS": "actions", "velocity_levels": "actions",
+    "Trajectory": "driving", "drive": "driving", "load_demonstrations": "driving", "save_demonstrations": "driving",
+    "FINISH_REWARD": "env", "STEP_REWARD": "env", "WALL_REWARD": "env", "RacetrackEnv": "env",
+    "SimulationError": "errors",
+    "TrackGeometry": "geometry",
+    "CarPhysics": "physics", "SlipModel": "physics",
+    "StepBatch": "rollout", "step_batch": "rollout",
+    "World": "world", "build_track": "world",
+    "Recorder": "recording",
+}
 
 
 def __getattr__(name: str):
-    # The recorder pulls in rerun (~0.5 s to import): load it on first use only.
-    if name == "Recorder":
-        from .recording import Recorder
-
-        return Recorder
+    if name in _HOMES:
+        value = getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'sim' has no attribute {name!r}")
 
 
-__all__ = [
-    "ACTION_NAMES", "CarPhysics", "ENV_ID", "FINISH_REWARD", "N_ACTIONS", "RacetrackEnv", "Recorder",
-    "STEP_REWARD", "SimulationError", "SlipModel", "StepBatch", "TrackGeometry", "Trajectory", "WALL_REWARD",
-    "World", "build_track", "drive", "load_demonstrations", "save_demonstrations", "step_batch",
-    "velocity_levels",
-]
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_HOMES])
+
+
+__all__ = ["ENV_ID", *sorted(_HOMES)]

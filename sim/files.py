@@ -1,8 +1,7 @@
-"""Atomic file writes: a temporary file in the target folder, then a rename.
+"""Atomic file writes: a temporary file in the target folder, flushed to disk, then a rename.
 
-An interrupted run never leaves a half-written output behind. ``sim`` and ``abstraction``
-write through these (``experiments.output`` keeps its own so that the CLI's report
-commands do not import MuJoCo).
+An interrupted run never leaves a half-written output behind: readers see the old file or
+the whole new one. ``sim``, ``abstraction`` and ``experiments`` all write through these.
 """
 
 from __future__ import annotations
@@ -13,13 +12,16 @@ from pathlib import Path
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the path."""
+    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+            fh.flush()
+            # without the fsync a crash after the rename can leave an empty file under the new name
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -28,4 +30,5 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
     return atomic_write_bytes(path, text.encode("utf-8"))

@@ -7,7 +7,7 @@ import pytest
 import rerun.chunk as rrc
 
 from experiments.cli import main
-from experiments.race_methods import METHODS, Context, method
+from experiments.registry import METHODS, Context, method
 
 KEYS = ("reward_per_step", "steps_to_finish", "wall_contacts_per_step", "finish_rate", "predicted_value",
         "measured_value", "on_policy_predicted_value")

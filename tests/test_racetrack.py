@@ -257,7 +257,7 @@ def test_track_show_prints_the_map_and_draws_an_expert_run(tmp_path, capsys):
 
 
 def test_expert_run_on_the_map_finishes(track1):
-    from experiments.race_map import race_once
+    from experiments.racetrack.track_map import race_once
 
     steps = race_once(track1, learning.plan(track1.mdp, track1.weights), seed=0)
     assert steps[-1][2] == FINISH and len(steps) < 30

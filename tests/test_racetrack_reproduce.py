@@ -33,7 +33,7 @@ def test_quick_reproduce_writes_csv_png_and_table(tmp_path, figure, table, metho
 
 
 def test_reproduce_resumes_from_finished_groups(tmp_path, capsys):
-    from experiments import race_figures as rf
+    from experiments.racetrack import figures as rf
 
     cache = tmp_path / "runs"
     first = rf.run_figure("fig7", seeds=1, max_trajectories=1, tracks=("tiny",), cache_dir=cache)
@@ -44,7 +44,7 @@ def test_reproduce_resumes_from_finished_groups(tmp_path, capsys):
 
 
 def test_fig5_skips_a_track_whose_homomorphism_lps_do_not_fit(capsys, monkeypatch):
-    from experiments import race_figures as rf
+    from experiments.racetrack import figures as rf
 
     # with laps restarting at the start line, racetrack-2's finishing pairs have few successors
     assert rf.homomorphism_memory("racetrack-2") < 2**20

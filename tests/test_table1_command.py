@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from experiments.cli import main
-from experiments.table1_report import read_records
-from experiments.table1_run import METHODS
+from experiments.gridworld.table1_report import read_records
+from experiments.gridworld.table1_run import METHODS
 
 
 def test_table1_quick_writes_both_tables_and_resumes(tmp_path):

@@ -14,7 +14,7 @@ import numpy as np
 
 import learning
 from experiments.output import markdown_table
-from experiments.table1_report import PAPER_TABLE3
+from experiments.gridworld.table1_report import PAPER_TABLE3
 from learning import generalize as G
 from learning.domains import gridworld
 from learning.generalize.local_mdp import LocalModels

@@ -10,7 +10,7 @@ from experiments.output import markdown_table
 
 TITLE = "Racetrack learners (issue 4, Tables 5-6)"
 
-# method key of experiments.race_figures -> (label, target seconds per run)
+# method key of experiments.racetrack.figures -> (label, target seconds per run)
 TARGETS = {
     "bootstrapped_mmp": ("analytically bootstrapped MMP", 7.0),
     "monte_carlo_mmp": ("Monte Carlo MMP", 3.5),
@@ -20,7 +20,7 @@ TARGETS = {
 
 
 def run(quick: bool) -> str:
-    from experiments import race_figures as rf
+    from experiments.racetrack import figures as rf
     from learning.generalize import clear_caches
 
     tracks = ("racetrack-1",) if quick else ("racetrack-1", "racetrack-2")

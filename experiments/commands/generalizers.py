@@ -1,6 +1,6 @@
 """``apprentice reproduce table1``: Tables 1 and 3 of the paper (section 7.2).
 
-Every (size, regions, reward draw) is an independent run (``experiments.table1_run``);
+Every (size, regions, reward draw) is an independent run (``experiments.gridworld.table1_run``);
 ``--jobs N`` runs N at a time in separate processes. Finished runs are appended to
 results/table1.csv as they complete and the tables are rewritten, so an interrupted
 reproduction keeps its runs and ``--resume`` skips them.
@@ -16,8 +16,8 @@ from pathlib import Path
 
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from experiments.table1_report import read_records, write_reports
-from experiments.table1_run import RunSpec, run
+from experiments.gridworld.table1_report import read_records, write_reports
+from experiments.gridworld.table1_run import RunSpec, run
 
 # (size, regions) rows of Table 1 and the demonstration length by size (section 7.1).
 ROWS = [(16, 16), (16, 64), (16, 256), (24, 64), (24, 144), (24, 576),

@@ -12,7 +12,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from experiments import table2
+from experiments.gridworld import table2
 
 
 def register_reproduce(sub: argparse._SubParsersAction) -> None:

@@ -59,9 +59,9 @@ def _command_line() -> str:
 def _race(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from experiments.race_job import RaceConfig, run_race
-    from experiments.race_methods import METHODS
-    from experiments.race_summary import summary_table
+    from experiments.mujoco.job import RaceConfig, run_race
+    from experiments.registry import METHODS
+    from experiments.mujoco.summary import summary_table
 
     if args.method == "list":
         for name, m in sorted(METHODS.items()):
@@ -81,6 +81,6 @@ def _race(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from experiments.mujoco_figure import reproduce
+    from experiments.mujoco.figure import reproduce
 
     return reproduce(args)

@@ -49,7 +49,7 @@ def register_reproduce(reproduce_subparsers) -> None:
 def _show(args: argparse.Namespace) -> int:
     import learning
     import models
-    from experiments.race_map import describe, draw_png, race_once
+    from experiments.racetrack.track_map import describe, draw_png, race_once
     from learning.domains.racetrack import racetrack
 
     d = racetrack(models.load_track(args.name), start=args.start)
@@ -65,8 +65,8 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from experiments import race_figures as rf
-    from experiments.race_report import report
+    from experiments.racetrack import figures as rf
+    from experiments.racetrack.report import report
 
     seeds, n_max = (QUICK["seeds"], QUICK["max_trajectories"]) if args.quick else (args.seeds, args.max_trajectories)
     if seeds < 1 or n_max < 1:

@@ -25,11 +25,11 @@ the start for H steps under the (here time-dependent) policy and average the exp
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import platform
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -38,13 +38,16 @@ import numpy as np
 CONFIGS = ("issue", "defaults")
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Temp file + rename, as ``experiments.output.atomic_write_text`` (not importable here)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+def _load_atomic_writes():
+    # This runner lives in the peers' own venv, where the project (and gymnasium, which
+    # ``import sim`` pulls in) is not installed: load sim/files.py by path instead.
+    spec = importlib.util.spec_from_file_location("_atomic_files", Path(__file__).resolve().parents[2] / "sim" / "files.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.atomic_write_text
+
+
+atomic_write_text = _load_atomic_writes()
 
 
 def average_reward_time_dependent(T: np.ndarray, pi: np.ndarray, r_state: np.ndarray, initial: np.ndarray) -> float:

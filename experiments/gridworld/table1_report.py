@@ -1,4 +1,4 @@
-"""Tables 1 and 3 of the paper from the per-run records of ``experiments.table1_run``.
+"""Tables 1 and 3 of the paper from the per-run records of ``experiments.gridworld.table1_run``.
 
 Writes results/table1.md (average rewards, ours beside the paper's, the paper's claims
 checked row by row and why ours differ), results/table1.csv (every run and method) and
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import gridworld_records
+from experiments.gridworld import records as gridworld_records
 from experiments.output import atomic_write_text, markdown_table, stamp
-from experiments.table1_run import METHODS, Record
+from experiments.gridworld.table1_run import METHODS, Record
 
 # Table 1 of the paper (average reward per step), columns in METHODS order.
 PAPER_TABLE1 = {

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from experiments.output import markdown_table
-from experiments.race_figures import FIGURES, METRICS, paper_seconds, summarise
+from experiments.racetrack.figures import FIGURES, METRICS, paper_seconds, summarise
 
 LABELS = {m.key: m.label for figure in FIGURES.values() for m in figure}
 

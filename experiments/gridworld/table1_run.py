@@ -17,7 +17,7 @@ import numpy as np
 
 import learning
 from learning import generalize as G
-from experiments.gridworld_records import RunSpec
+from experiments.gridworld.records import RunSpec
 from learning.domains import gridworld
 
 N_TRAJECTORIES = 10

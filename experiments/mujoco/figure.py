@@ -75,7 +75,7 @@ def _group(args) -> list[dict]:
     import abstraction
     import sim
     from abstraction.evaluation import predict_episode
-    from experiments.race_methods import Context, method
+    from experiments.registry import Context, method
 
     track, samples, seed, n, n_max, episodes, keys = args
     env, disc, mdp, report, expert = _setup(track, samples)
@@ -203,7 +203,7 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
         "per step is total reward over steps, so a finishing episode scores (5 (T - 1) + 200) / T. Learned tables "
         "are sampled, so LPAL's stochastic policies (Eq. 12) run as learned.",
         "* The paper's \"off-roads per step\" is our wall contacts per step (sim's reward-0 event).",
-        "* MMP runs with a constant normalised step of 1000 (`experiments.race_methods.MMP_OPTIONS`): with the "
+        "* MMP runs with a constant normalised step of 1000 (`experiments.registry.MMP_OPTIONS`): with the "
         "learners' default step (10 / sqrt(t)) the subgradient cannot reach the weight scale at which the margin "
         "loss of Eqs. 8/17 is small, and stops at weights that reward wall contacts.",
         "* Demonstrations are the expert's MuJoCo episodes cut to the paper's 20 steps (racetrack 1). The expert's "
@@ -245,7 +245,7 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                    "feature does not require hitting walls.")
     out.append("* Neither MMP variant improves monotonically with n, and the two are within a seed's spread of each "
                "other.")
-    from experiments.race_methods import MMP_OPTIONS
+    from experiments.registry import MMP_OPTIONS
 
     for key, label in (("bootstrapped_mmp", "bootstrapped MMP"), ("monte_carlo_mmp", "Monte Carlo MMP")):
         runs = [r for r in rows if r["method"] == key]

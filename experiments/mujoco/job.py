@@ -31,7 +31,7 @@ import sim
 from abstraction.diagnosis import on_policy_model
 from abstraction.evaluation import EpisodeFigures, greedy, measure_episodes, predict_episode
 from experiments.output import atomic_write_text, stamp
-from experiments.race_methods import Context, method as find_method
+from experiments.registry import Context, method as find_method
 from learning.domains.racetrack import TRUE_WEIGHTS
 
 COMPARED = "monte_carlo_mmp"  # always raced beside the chosen method

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 import learning
-from experiments import gridworld_records
-from experiments.gridworld_records import RunSpec
+from experiments.gridworld import records as gridworld_records
+from experiments.gridworld.records import RunSpec
 from experiments.output import atomic_write_text, markdown_table, stamp
 from learning.domains import gridworld
 
