@@ -1,101 +1,201 @@
-"""The learners ``apprentice race --method`` accepts, by name.
+"""The one registry of methods: every learner and generaliser the experiments run, by name.
 
-Every entry maps ``(mdp, demos, context)`` to an (S, A) policy and, for the IRL methods,
-the learned reward weights: the IRL learners of issues 2 and 7 (MMP, LPAL, MaxEnt IRL,
-each Monte Carlo or bootstrapped), the policy generalisers of issue 3 alone, and LPAL on
-the exact feature counts of a generalised policy (section 7.2, ``lpal+<generaliser>``).
+A :class:`Method` is a learner (MMP, LPAL, MaxEnt IRL, each Monte Carlo or bootstrapped),
+a policy generaliser of section 6 alone, or LPAL on the exact Eq. 5-6 feature counts of a
+generalised policy (section 7.2, ``lpal+<generaliser>``). ``apprentice race --method``
+accepts every :data:`METHODS` name.
 
-MMP options on the MuJoCo model (:data:`MMP_OPTIONS`)
-    MMP's loss (Eqs. 8, 17) compares values in reward units with a margin of 1 per
-    deviating action, so its minimiser has a scale: on the estimated racetrack the value
-    differences between actions are small next to that margin unless the weights are
-    large (the loss at ``c (5, 0, 200)`` keeps falling up to ``|w|`` ~ 1000), while the
-    learners' default steps (10 / sqrt(t), normalised, 50 iterations) cannot leave a ball of
-    radius ~140 and stop in a local minimum that rewards wall contacts. A constant
-    normalised step of 1000 explores the scale the loss needs; the best iterate is kept.
-    20 iterations instead of 50: on three racetrack-1 demonstrations the learned policy's
-    reward per step in the model moved by at most 0.09 (12.14 -> 12.05; the expert's is
-    12.14), at 40% of the cost (bootstrapped MMP plans twice per iteration, ~0.3 s CPU each).
-    The same options go to Monte Carlo and bootstrapped MMP, so the comparison stays fair.
+Each results file runs a fixed list of methods and spells them its own way (the keys and
+labels of the committed CSV/JSON files, the columns of the paper's tables): those lists are
+the :class:`Entry` tuples at the end of this module (:data:`FIG5`, :data:`FIG7`,
+:data:`TABLE1`, :data:`TABLE2`, :data:`MUJOCO_FIG7`, :data:`PEERS`, :data:`BENCH_GENERALISERS`). No other
+module spells a method.
+
+Options
+    The learners run with ``learning``'s defaults except where an entry's ``options`` say
+    otherwise; all non-default options are set in :data:`MMP_OPTIONS` and
+    :data:`BOOTSTRAP_INITIAL` below and nowhere else.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable
+import time
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 import learning
 from learning import MDP
 
-MMP_OPTIONS: dict = {"step": 1000.0, "schedule": "constant", "iterations": 20}
+# ---- options ---------------------------------------------------------------------------
 
+# MMP's subgradient options, by where it runs. Defaults elsewhere (the gridworld).
+#
+# "mujoco" (``apprentice race``, ``reproduce mujoco``): MMP's loss (Eqs. 8, 17) compares
+# values in reward units with a margin of 1 per deviating action, so its minimiser has a
+# scale: on the estimated racetrack the value differences between actions are small next
+# to that margin unless the weights are large (the loss at ``c (5, 0, 200)`` keeps falling
+# up to ``|w|`` ~ 1000), while the default steps (10 / sqrt(t), normalised) cannot leave a
+# ball of radius ~140 and stop in a local minimum that rewards wall contacts. A constant
+# normalised step of 1000 explores the scale the loss needs; the best iterate is kept.
+# 20 iterations: on three racetrack-1 demonstrations the learned policy's model reward per
+# step moved by at most 0.09 against 50 iterations (the expert's is 12.14). Monte Carlo and
+# bootstrapped MMP share them, so the comparison stays fair.
+#
+# "racetrack" (Fig. 7 on the discrete tracks): the margin must beat deviation costs with
+# weights of order 100 (the true weights are 5 and 200), so each MMP variant takes the best
+# of a small grid (defaults; step 10 / 30 constant; step 100 / sqrt with 30 / 50 iterations),
+# tuned on one trajectory with seeds 100-102 of both tracks, seeds the experiments do not use.
+MMP_OPTIONS: Mapping[str, Mapping[str, Mapping[str, Any]]] = MappingProxyType({
+    "mujoco": {
+        "mmp": {"step": 1000.0, "schedule": "constant", "iterations": 20},
+        "bootstrapped-mmp": {"step": 1000.0, "schedule": "constant", "iterations": 20},
+    },
+    "racetrack": {
+        "mmp": {"step": 10.0, "schedule": "constant", "iterations": 50},  # tuning: 0.991 of the expert
+        "bootstrapped-mmp": {"step": 30.0, "schedule": "constant", "iterations": 30},  # tuning: 0.886
+    },
+})
+MMP_OPTIONS_NOTE = (
+    "MMP subgradient options (tuned on seeds 100-102, one trajectory, both tracks): Monte Carlo MMP "
+    "step 10 constant, 50 iterations (0.991 of the expert in tuning); bootstrapped MMP step 30 constant, 30 iterations (0.886)."
+)
+# The analytically bootstrapped learners of Fig. 7 take alpha from the demonstrations' first
+# states (learning.mdp.with_initial): on racetrack 2's random start, the model's alpha puts
+# almost all occupancy on states one demonstration never saw, and Eqs. 17/19 then barely
+# constrain the learner. On racetrack 1 (fixed start) both are the same distribution. The
+# model-alpha variants are :data:`FIG7_DIAGNOSTIC`.
+BOOTSTRAP_INITIAL = "demonstrations"
+
+
+# ---- methods ---------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class Context:
     """What some methods need beyond the MDP and the demonstrations."""
 
-    expert_policy: np.ndarray  # the complete expert table (for ``complete-policy``)
-    coordinates: np.ndarray  # (S, 4) state coordinates (Euclidean k-NN, regression)
+    expert_policy: np.ndarray | None = None  # the complete expert table (for ``complete-policy``)
+    coordinates: np.ndarray | None = None  # (S, d) state coordinates (Euclidean k-NN, regression)
+
+
+@dataclass(frozen=True)
+class Learned:
+    """One method's output on one demonstration set."""
+
+    policy: np.ndarray  # (S, A)
+    weights: np.ndarray | None  # learned reward weights (IRL learners), else None
+    generalise_seconds: float  # the generalised policy and its feature counts (0 for the IRL learners)
+    learn_seconds: float  # the learner proper (LPAL on the generalised Eq. 5-6 counts, or the IRL learner)
+
+    @property
+    def seconds(self) -> float:
+        return self.generalise_seconds + self.learn_seconds
+
+
+@dataclass(frozen=True)
+class Generaliser:
+    """A section 6 generaliser: ``function(**inputs, **options) -> (S, A)`` policy.
+
+    ``inputs`` names what it takes among ``mdp``, ``demos``, ``coordinates`` and
+    ``expert_policy`` (passed by keyword), so every generaliser is called the same way.
+    """
+
+    name: str
+    label: str
+    function: Callable[..., np.ndarray]
+    inputs: tuple[str, ...] = ("mdp", "demos")
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def __call__(self, mdp: MDP, demos, context: Context) -> np.ndarray:
+        given = {"mdp": mdp, "demos": demos, "coordinates": context.coordinates,
+                 "expert_policy": context.expert_policy}
+        missing = [k for k in self.inputs if given[k] is None]
+        if missing:
+            raise ValueError(f"generaliser {self.name!r} needs {', '.join(missing)} in its Context")
+        return self.function(**{k: given[k] for k in self.inputs}, **self.options)
+
+
+_G = learning.generalize
+GENERALISERS: dict[str, Generaliser] = {g.name: g for g in (
+    Generaliser("knn", "Manhattan k-NN", _G.knn, options={"metric": "manhattan"}),
+    Generaliser("knn-euclidean", "Euclidean k-NN", _G.knn, ("mdp", "demos", "coordinates"), {"metric": "euclidean"}),
+    Generaliser("soft-local-homomorphism", "soft local homomorphism", _G.soft_local_homomorphism),
+    Generaliser("maximum-entropy", "maximum-entropy completion", _G.maximum_entropy),
+    Generaliser("regression", "polynomial regression", _G.regression, ("mdp", "demos", "coordinates")),
+    Generaliser("complete-policy", "the complete expert policy", _G.complete_policy, ("expert_policy", "mdp")),
+)}
 
 
 @dataclass(frozen=True)
 class Method:
+    """A named way from (MDP, demonstrations) to a policy.
+
+    ``learner`` is the ``learning`` function taking ``(mdp, demos, **options)`` (IRL) or
+    ``(mdp, expert_features=...)`` (LPAL on a generaliser's counts); ``generaliser`` is set
+    for the generaliser-based methods (``learner`` None: the generalised policy alone).
+    """
+
     name: str  # the --method spelling
     key: str  # the results.json key
     label: str
-    run: Callable[[MDP, list, Context], tuple[np.ndarray, np.ndarray | None]]
+    learner: Callable[..., Any] | None = None
+    generaliser: Generaliser | None = None
+
+    def learn(self, mdp: MDP, demos, context: Context, options: Mapping[str, Any] | None = None,
+              cache: dict | None = None) -> Learned:
+        """Run on ``demos``; ``cache`` shares one generalised policy (and its time) between the
+        methods of one demonstration set, as the paper's Table 5 counts it."""
+        generalise_s = 0.0
+        if self.generaliser is not None:
+            generalised, generalise_s = _generalised(self.generaliser, mdp, demos, context, cache)
+            if self.learner is None:
+                return Learned(generalised, None, generalise_s, 0.0)
+        t0 = time.perf_counter()
+        if self.generaliser is None:
+            result = self.learner(mdp, demos, **(options or {}))
+            return Learned(result.policy, result.weights, 0.0, time.perf_counter() - t0)
+        # Section 7.2: LPAL against the exact Eq. 5-6 feature counts of the generalised policy
+        # (the counts are part of generalising, as Table 3 times it)
+        features = learning.feature_expectations(mdp, generalised)
+        t1 = time.perf_counter()
+        result = self.learner(mdp, expert_features=features, **(options or {}))
+        return Learned(result.policy, result.weights, generalise_s + t1 - t0, time.perf_counter() - t1)
+
+    def run(self, mdp: MDP, demos, context: Context, options: Mapping[str, Any] | None = None
+            ) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(policy (S, A), weights or None)`` with the ``apprentice race`` options."""
+        if options is None:
+            options = MMP_OPTIONS["mujoco"].get(self.name, {})
+        out = self.learn(mdp, demos, context, options)
+        return out.policy, out.weights
 
 
-def _irl(fn_name: str, **options) -> Callable:
-    def run(mdp: MDP, demos, ctx: Context):
-        result = getattr(learning, fn_name)(mdp, demos, **options)
-        return result.policy, result.weights
-    return run
-
-
-GENERALISERS: dict[str, tuple[str, Callable]] = {
-    "knn": ("Manhattan k-NN", lambda mdp, demos, ctx: learning.generalize.knn(mdp, demos, metric="manhattan")),
-    "knn-euclidean": ("Euclidean k-NN", lambda mdp, demos, ctx: learning.generalize.knn(
-        mdp, demos, metric="euclidean", coordinates=ctx.coordinates)),
-    "soft-local-homomorphism": ("soft local homomorphism",
-                                lambda mdp, demos, ctx: learning.generalize.soft_local_homomorphism(mdp, demos)),
-    "maximum-entropy": ("maximum-entropy completion", lambda mdp, demos, ctx: learning.generalize.maximum_entropy(mdp, demos)),
-    "regression": ("polynomial regression", lambda mdp, demos, ctx: learning.generalize.regression(
-        mdp, demos, coordinates=ctx.coordinates)),
-    "complete-policy": ("the complete expert policy", lambda mdp, demos, ctx: learning.generalize.complete_policy(
-        ctx.expert_policy, mdp)),
-}
-
-
-def _alone(generalise: Callable) -> Callable:
-    def run(mdp: MDP, demos, ctx: Context):
-        return generalise(mdp, demos, ctx), None
-    return run
-
-
-def _lpal_on(generalise: Callable) -> Callable:
-    def run(mdp: MDP, demos, ctx: Context):
-        v = learning.feature_expectations(mdp, generalise(mdp, demos, ctx))
-        return learning.lpal(mdp, expert_features=v).policy, None
-    return run
+def _generalised(g: Generaliser, mdp: MDP, demos, context: Context, cache: dict | None):
+    if cache is not None and g.name in cache:
+        return cache[g.name]
+    t0 = time.perf_counter()
+    out = (g(mdp, demos, context), time.perf_counter() - t0)
+    if cache is not None:
+        cache[g.name] = out
+    return out
 
 
 def _methods() -> dict[str, Method]:
     out = [
-        Method("bootstrapped-mmp", "bootstrapped_mmp", "bootstrapped MMP", _irl("bootstrapped_mmp", **MMP_OPTIONS)),
-        Method("mmp", "monte_carlo_mmp", "Monte Carlo MMP", _irl("mmp", **MMP_OPTIONS)),
-        Method("lpal", "monte_carlo_lpal", "Monte Carlo LPAL", _irl("lpal")),
-        Method("bootstrapped-lpal", "bootstrapped_lpal", "bootstrapped LPAL", _irl("bootstrapped_lpal")),
-        Method("maxent-irl", "maxent_irl", "MaxEnt IRL", _irl("maxent_irl")),
+        Method("bootstrapped-mmp", "bootstrapped_mmp", "bootstrapped MMP", learning.bootstrapped_mmp),
+        Method("mmp", "monte_carlo_mmp", "Monte Carlo MMP", learning.mmp),
+        Method("lpal", "monte_carlo_lpal", "Monte Carlo LPAL", learning.lpal),
+        Method("bootstrapped-lpal", "bootstrapped_lpal", "bootstrapped LPAL", learning.bootstrapped_lpal),
+        Method("maxent-irl", "maxent_irl", "MaxEnt IRL", learning.maxent_irl),
         Method("bootstrapped-maxent-irl", "bootstrapped_maxent_irl", "bootstrapped MaxEnt IRL",
-               _irl("bootstrapped_maxent_irl")),
+               learning.bootstrapped_maxent_irl),
     ]
-    for name, (label, fn) in GENERALISERS.items():
-        key = name.replace("-", "_")
-        out.append(Method(name, key, label, _alone(fn)))
-        out.append(Method(f"lpal+{name}", f"lpal_{key}", f"LPAL with {label}", _lpal_on(fn)))
+    for g in GENERALISERS.values():
+        key = g.name.replace("-", "_")
+        out.append(Method(g.name, key, g.label, generaliser=g))
+        out.append(Method(f"lpal+{g.name}", f"lpal_{key}", f"LPAL with {g.label}", learning.lpal, g))
     return {m.name: m for m in out}
 
 
@@ -111,3 +211,91 @@ def method(name: str) -> Method:
     if canonical not in METHODS:
         raise ValueError(f"unknown method {name!r}; choose one of: {', '.join(sorted(METHODS))}")
     return METHODS[canonical]
+
+
+# ---- the methods of each results file ------------------------------------------------------
+
+@dataclass(frozen=True)
+class Entry:
+    """One method as one results file runs it: its key and label there, and its options."""
+
+    method: Method
+    key: str
+    label: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def learn(self, mdp: MDP, demos, context: Context, cache: dict | None = None) -> Learned:
+        return self.method.learn(mdp, demos, context, self.options, cache)
+
+
+def _entry(name: str, key: str | None = None, label: str | None = None, **options) -> Entry:
+    m = METHODS[name]
+    return Entry(m, key or m.key, label or m.label, MappingProxyType(options))
+
+
+_RT, _MJ = MMP_OPTIONS["racetrack"], MMP_OPTIONS["mujoco"]
+
+# Fig. 5 (racetracks): LPAL on generalised counts and the generalisers alone
+FIG5 = (
+    _entry("lpal+complete-policy", "lpal_complete", "LPAL with complete policy"),
+    _entry("lpal+soft-local-homomorphism", "lpal_homomorphism"),
+    _entry("lpal+knn", "lpal_knn"),
+    _entry("soft-local-homomorphism", "homomorphism"),
+    _entry("knn"),
+)
+# Fig. 7 (racetracks): Monte Carlo and analytically bootstrapped MMP and LPAL
+FIG7 = (
+    _entry("mmp", **_RT["mmp"]),
+    _entry("bootstrapped-mmp", label="analytically bootstrapped MMP", **_RT["bootstrapped-mmp"], initial=BOOTSTRAP_INITIAL),
+    _entry("lpal"),
+    _entry("bootstrapped-lpal", label="analytically bootstrapped LPAL", initial=BOOTSTRAP_INITIAL),
+)
+FIG7_DIAGNOSTIC = (
+    _entry("bootstrapped-mmp", "bootstrapped_mmp_model_start", "bootstrapped MMP, alpha = the model's (diagnostic)",
+           **_RT["bootstrapped-mmp"]),
+    _entry("bootstrapped-lpal", "bootstrapped_lpal_model_start", "bootstrapped LPAL, alpha = the model's (diagnostic)"),
+)
+# Fig. 7 in MuJoCo (``apprentice reproduce mujoco``)
+MUJOCO_FIG7 = (
+    _entry("mmp", **_MJ["mmp"]),
+    _entry("bootstrapped-mmp", **_MJ["bootstrapped-mmp"]),
+    _entry("lpal"),
+    _entry("bootstrapped-lpal"),
+)
+# Tables 1 and 3 (gridworlds): LPAL on each generaliser's counts, keyed by the paper's column
+# names; the paper's "Monte Carlo" column is LPAL on the demonstrations' Eq. 13 counts.
+TABLE1 = (
+    _entry("lpal+complete-policy", "complete policy"),
+    _entry("lpal+soft-local-homomorphism", "soft local homomorphism"),
+    _entry("lpal", "Monte Carlo"),
+    _entry("lpal+maximum-entropy", "maximum entropy"),
+    _entry("lpal+knn-euclidean", "Euclidean k-NN"),
+    _entry("lpal+regression", "regression"),
+    _entry("lpal+knn", "Manhattan k-NN"),
+)
+TABLE1_SHORT = {
+    "expert": "expert", "complete policy": "complete", "soft local homomorphism": "soft hom.",
+    "Monte Carlo": "MC", "maximum entropy": "max. ent.", "Euclidean k-NN": "Eucl. k-NN",
+    "regression": "regression", "Manhattan k-NN": "Manh. k-NN",
+}
+# Table 2 (and Table 4's times, ``python -m experiments.bench --only learners``): the learners
+# with ``learning``'s defaults, beside LPAL on Euclidean k-NN counts
+TABLE2 = (
+    _entry("lpal+knn-euclidean", "Euclidean k-NN"),
+    *(_entry(name, METHODS[name].label) for name in ("mmp", "bootstrapped-mmp", "lpal", "bootstrapped-lpal")),
+)
+# The generalisers timed alone by ``python -m experiments.bench --only generalizers``
+# (keys: Table 3's columns)
+BENCH_GENERALISERS = {e.key: _entry(e.method.generaliser.name, e.key) for e in TABLE1
+                      if e.method.generaliser is not None and e.method.generaliser.name != "complete-policy"}
+# The side-by-side comparison with imitation's MCE-IRL (docs/peers.md)
+PEERS = (
+    _entry("maxent-irl", "maxent_irl (soft policy)"),
+    _entry("maxent-irl", "maxent_irl (greedy on learned reward)", policy="greedy"),
+    _entry("bootstrapped-maxent-irl", "bootstrapped_maxent_irl (soft policy)"),
+    _entry("bootstrapped-maxent-irl", "bootstrapped_maxent_irl (greedy on learned reward)", policy="greedy"),
+    _entry("bootstrapped-mmp", "bootstrapped_mmp"),
+    _entry("lpal+knn-euclidean", "LPAL + Euclidean k-NN"),
+    _entry("lpal+knn", "LPAL + Manhattan k-NN"),
+    _entry("lpal+regression", "LPAL + regression"),
+)

@@ -7,12 +7,14 @@ LP through the three solver routes that were considered.
 
 from __future__ import annotations
 
+import functools
 import statistics
 import time
 
 import numpy as np
 
 import learning
+from experiments import registry
 from experiments.output import markdown_table
 from experiments.gridworld.table1_report import PAPER_TABLE3
 from learning import generalize as G
@@ -24,14 +26,15 @@ TITLE = "Policy generalisers (issue 3, Table 3)"
 
 SIZES = [(16, 16, 50), (24, 64, 50), (32, 64, 100), (48, 64, 200)]
 QUICK_SIZES = [(8, 4, 20), (16, 16, 50)]
-# (method, paper column index in PAPER_TABLE3 rows, target seconds by size for the generaliser)
-METHODS = [
-    ("soft local homomorphism", 1, {32: 2.0, 48: 6.0}),
-    ("Euclidean k-NN", 4, {48: 1.0}),
-    ("Manhattan k-NN", 6, {48: 1.0}),
-    ("regression", 5, {48: 1.0}),
-    ("maximum entropy", 3, {}),
-]
+# generaliser (its Table 1 key in experiments.registry) -> target seconds by grid size
+TARGETS = {
+    "soft local homomorphism": {32: 2.0, 48: 6.0},
+    "Euclidean k-NN": {48: 1.0},
+    "Manhattan k-NN": {48: 1.0},
+    "regression": {48: 1.0},
+    "maximum entropy": {},
+}
+LPAL_TIMED = "Euclidean k-NN"  # the LPAL + generaliser run whose LPAL time every row reports
 
 
 def _median_time(fn, repeat: int, mdp) -> float:
@@ -42,17 +45,6 @@ def _median_time(fn, repeat: int, mdp) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
-
-
-def _generaliser(name: str, domain, demos):
-    mdp, coords = domain.mdp, domain.coordinates
-    return {
-        "soft local homomorphism": lambda: G.soft_local_homomorphism(mdp, demos),
-        "Euclidean k-NN": lambda: G.knn(mdp, demos, coordinates=coords),
-        "Manhattan k-NN": lambda: G.knn(mdp, demos, metric="manhattan"),
-        "regression": lambda: G.regression(mdp, demos, coordinates=coords),
-        "maximum entropy": lambda: G.maximum_entropy(mdp, demos),
-    }[name]
 
 
 def _regression_routes(domain, demos) -> list[object]:
@@ -140,17 +132,16 @@ def run(quick: bool) -> str:
         mdp = domain.mdp
         expert = learning.plan(mdp, domain.weights)
         demos = learning.sample_trajectories(mdp, expert, 10, horizon, seed=10_000)
-        from learning.lpal import lpal
-
-        t0 = time.perf_counter()
-        lpal(mdp, expert_features=learning.feature_expectations(mdp, G.knn(mdp, demos, coordinates=domain.coordinates)))
-        lpal_s = time.perf_counter() - t0
+        context = registry.Context(expert_policy=expert, coordinates=domain.coordinates)
+        table1 = {e.key: e for e in registry.TABLE1}
+        lpal_s = table1[LPAL_TIMED].learn(mdp, demos, context).seconds
         paper_row = PAPER_TABLE3.get((size, regions))
         G.clear_caches(mdp)
         _, stats = G.soft_local_homomorphism_with_stats(mdp, demos)
-        for name, col, targets in METHODS:
-            seconds = _median_time(_generaliser(name, domain, demos), repeat, mdp)
-            paper = paper_row[col] if paper_row else None
+        for name, targets in TARGETS.items():
+            generaliser = registry.BENCH_GENERALISERS[name].method.generaliser
+            seconds = _median_time(functools.partial(generaliser, mdp, demos, context), repeat, mdp)
+            paper = paper_row[list(table1).index(name)] if paper_row else None
             target = targets.get(size)
             note = f"{stats.n_classes} classes, {stats.lps_solved} Eq. 24 tests" if name == "soft local homomorphism" else ""
             table.append([

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 import learning
+from experiments import registry
 from experiments.output import markdown_table
 from learning.domains import gridworld
 
@@ -31,7 +32,8 @@ PAPER = {
     (24, 144): (46.71, 100.72, 1.81, 168.16),
     (24, 576): (51.52, 98.05, 3.13, 455.05),
 }
-LEARNERS = ("Monte Carlo MMP", "bootstrapped MMP", "Monte Carlo LPAL", "bootstrapped LPAL")
+_ENTRIES = {e.key: e for e in registry.TABLE2 if e.method.generaliser is None}
+LEARNERS = tuple(_ENTRIES)  # Table 4's columns
 TARGETS = {("bootstrapped MMP", 16): 0.45, ("bootstrapped MMP", 24): 1.0,
            ("Monte Carlo LPAL", 16): 0.3, ("bootstrapped LPAL", 16): 0.3}
 
@@ -44,10 +46,8 @@ def _setup(size: int, regions: int, seed: int, horizon: int = 50):
 
 
 def _learn(name: str, mdp, demos):
-    fn = {"Monte Carlo MMP": learning.mmp, "bootstrapped MMP": learning.bootstrapped_mmp,
-          "Monte Carlo LPAL": learning.lpal, "bootstrapped LPAL": learning.bootstrapped_lpal}[name]
     t0, c0 = time.perf_counter(), time.process_time()
-    res = fn(mdp, demos)
+    res = _ENTRIES[name].method.learner(mdp, demos, **_ENTRIES[name].options)
     return (time.perf_counter() - t0, time.process_time() - c0), res
 
 

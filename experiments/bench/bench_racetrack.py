@@ -6,17 +6,13 @@ import os
 
 import numpy as np
 
+from experiments import registry
 from experiments.output import markdown_table
 
 TITLE = "Racetrack learners (issue 4, Tables 5-6)"
 
-# method key of experiments.racetrack.figures -> (label, target seconds per run)
-TARGETS = {
-    "bootstrapped_mmp": ("analytically bootstrapped MMP", 7.0),
-    "monte_carlo_mmp": ("Monte Carlo MMP", 3.5),
-    "bootstrapped_lpal": ("analytically bootstrapped LPAL", 0.6),
-    "homomorphism": ("soft local homomorphism", 2.0),
-}
+# results key of experiments.registry.FIG5 / FIG7 -> target seconds per run
+TARGETS = {"bootstrapped_mmp": 7.0, "monte_carlo_mmp": 3.5, "bootstrapped_lpal": 0.6, "homomorphism": 2.0}
 
 
 def run(quick: bool) -> str:
@@ -25,12 +21,14 @@ def run(quick: bool) -> str:
 
     tracks = ("racetrack-1",) if quick else ("racetrack-1", "racetrack-2")
     cases = [(0, 1)] if quick else [(0, 1), (0, 10)]  # (seed, n trajectories)
-    methods = {m.key: m for m in (*rf.FIG5, *rf.FIG7)}
+    entries = {e.key: e for e in (*registry.FIG5, *registry.FIG7)}
     rows = []
     load0 = os.getloadavg()[0]
     for track in tracks:
         d, expert = rf.domain_and_expert(track)
-        for key, (label, target) in TARGETS.items():
+        context = registry.Context(expert_policy=expert, coordinates=d.coordinates)
+        for key, target in TARGETS.items():
+            label = entries[key].label
             paper = rf.paper_seconds(key, track)
             if key == "homomorphism" and rf.homomorphism_memory(track) > rf.HOMOMORPHISM_MEMORY_LIMIT:
                 need = rf.homomorphism_memory(track) / 2**30
@@ -41,7 +39,7 @@ def run(quick: bool) -> str:
             for seed, n in cases:
                 demos = rf.demonstrations(track, seed, max(n for _, n in cases))[:n]
                 clear_caches()  # cold runs: no Eq. 24 errors or local models kept from an earlier run
-                times.append(methods[key].run(d, demos, expert, {})[1])
+                times.append(entries[key].learn(d.mdp, demos, context, {}).seconds)
             mean, worst = float(np.mean(times)), float(np.max(times))
             rows.append([track, label, f"{mean:.3g}", f"{worst:.3g}", target, "yes" if worst <= target else "**no**",
                          paper, f"{paper / mean:.0f}x"])

@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from experiments import registry
 from experiments.output import atomic_write_bytes, atomic_write_text, stamp
 
 QUICK = dict(seeds=1, max_trajectories=2)  # on the tiny test track: a smoke run of the whole pipeline
@@ -115,7 +116,7 @@ def _reproduce(args: argparse.Namespace) -> int:
              f"{load0:.1f} at its start, {os.getloadavg()[0]:.1f} at its end, on {os.cpu_count()} cores)"
              + (f"; groups finished by earlier runs (in {cache}) were reused, not re-timed" if cache is not None else "")
              + ". Learning times are wall-clock per run and include whatever else shared the machine."
-             + (f" {rf.MMP_OPTIONS_NOTE}" if args.figure == "fig7" else "")
+             + (f" {registry.MMP_OPTIONS_NOTE}" if args.figure == "fig7" else "")
              + ("" if not skipped else " Not run: " + "; ".join(skipped) + "."))
     out = args.out
     table = {"fig5": "table5", "fig7": "table6"}[args.figure]

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.gridworld import records as gridworld_records
+from experiments import registry
 from experiments.output import atomic_write_text, markdown_table, stamp
 from experiments.gridworld.table1_run import METHODS, Record
 
@@ -47,11 +48,7 @@ PAPER_TABLE3 = {
     (48, 256): (9.45, 590.41, 13.06, 58.89, 12.37, 13.7, 12.39),
     (48, 2304): (89.3, 671.9, 93.36, 183.47, 92.08, 93.62, 91.82),
 }
-SHORT = {
-    "expert": "expert", "complete policy": "complete", "soft local homomorphism": "soft hom.",
-    "Monte Carlo": "MC", "maximum entropy": "max. ent.", "Euclidean k-NN": "Eucl. k-NN",
-    "regression": "regression", "Manhattan k-NN": "Manh. k-NN",
-}
+SHORT = registry.TABLE1_SHORT
 FIELDS = list(Record.__dataclass_fields__)
 
 

@@ -9,22 +9,19 @@ from (0, 0): exactly, and with the paper's 1000 Monte Carlo trials.
 
 from __future__ import annotations
 
-import time
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 
 import learning
-from learning import generalize as G
+from experiments import registry
 from experiments.gridworld.records import RunSpec
+from learning import generalize as G
 from learning.domains import gridworld
 
 N_TRAJECTORIES = 10
-METHODS = (
-    "expert", "complete policy", "soft local homomorphism", "Monte Carlo", "maximum entropy",
-    "Euclidean k-NN", "regression", "Manhattan k-NN",
-)
+EXPERT = "expert"  # the reference row of every run
+METHODS = (EXPERT, *(e.key for e in registry.TABLE1))
 
 
 @dataclass
@@ -44,28 +41,8 @@ class Record:
     seconds: float
 
 
-def _lpal() -> Callable:
-    # Imported here so that this module loads (and --help works) while LPAL is in flux.
-    from learning.lpal import lpal
-
-    return lpal
-
-
-def _generalisers(domain, expert: np.ndarray, demos) -> dict[str, Callable[[], np.ndarray]]:
-    mdp, coords = domain.mdp, domain.coordinates
-    return {
-        "complete policy": lambda: G.complete_policy(expert, mdp),
-        "soft local homomorphism": lambda: G.soft_local_homomorphism(mdp, demos, distance=1, epsilon=0.0),
-        "maximum entropy": lambda: G.maximum_entropy(mdp, demos),
-        "Euclidean k-NN": lambda: G.knn(mdp, demos, metric="euclidean", coordinates=coords),
-        "regression": lambda: G.regression(mdp, demos, coordinates=coords, degree=2),
-        "Manhattan k-NN": lambda: G.knn(mdp, demos, metric="manhattan"),
-    }
-
-
 def run(spec: RunSpec) -> list[dict]:
     """All methods on one (size, regions, seed); returns one ``Record`` dict per method."""
-    lpal = _lpal()
     G.clear_caches()  # every run pays for its own Eq. 24 LPs, as in the paper's Table 3
     domain = gridworld(spec.size, spec.regions, seed=spec.seed)
     mdp, weights = domain.mdp, domain.weights
@@ -79,18 +56,9 @@ def run(spec: RunSpec) -> list[dict]:
         return asdict(Record(spec.size, spec.regions, spec.horizon, spec.seed, method, exact, mc, se,
                              gen_s, lpal_s, gen_s + lpal_s))
 
-    records = [score("expert", expert, float("nan"), float("nan"))]
-    generalisers = _generalisers(domain, expert, demos)
-    for method in METHODS[1:]:
-        t0 = time.perf_counter()
-        if method == "Monte Carlo":
-            gen_s = 0.0
-            result = lpal(mdp, demos)  # Eq. 13 counts
-        else:
-            policy = generalisers[method]()
-            features = learning.feature_expectations(mdp, policy)  # Eq. 5-6 counts
-            gen_s = time.perf_counter() - t0
-            result = lpal(mdp, expert_features=features)
-        total = time.perf_counter() - t0
-        records.append(score(method, result.policy, gen_s, total - gen_s))
+    records = [score(EXPERT, expert, float("nan"), float("nan"))]
+    context = registry.Context(expert_policy=expert, coordinates=domain.coordinates)
+    for entry in registry.TABLE1:
+        learned = entry.learn(mdp, demos, context)
+        records.append(score(entry.key, learned.policy, learned.generalise_seconds, learned.learn_seconds))
     return records

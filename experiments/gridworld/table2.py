@@ -8,7 +8,6 @@ demonstration length from (0, 0): exactly, and with the paper's Monte Carlo tria
 
 from __future__ import annotations
 
-import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -17,11 +16,12 @@ import numpy as np
 import learning
 from experiments.gridworld import records as gridworld_records
 from experiments.gridworld.records import RunSpec
+from experiments import registry
 from experiments.output import atomic_write_text, markdown_table, stamp
 from learning.domains import gridworld
 
 N_TRAJECTORIES = 10
-METHODS = ("expert", "Euclidean k-NN", "Monte Carlo MMP", "bootstrapped MMP", "Monte Carlo LPAL", "bootstrapped LPAL")
+METHODS = ("expert", *(e.key for e in registry.TABLE2))
 ROWS = [(16, 16), (16, 64), (16, 256), (24, 64), (24, 144), (24, 576)]
 QUICK_ROWS = [(8, 4), (8, 16)]
 
@@ -46,18 +46,6 @@ PAPER_TABLE4 = {
 }
 
 
-def _learners(domain, demos):
-    mdp = domain.mdp
-    return {
-        "Euclidean k-NN": lambda: learning.lpal(mdp, expert_features=learning.feature_expectations(
-            mdp, learning.generalize.knn(mdp, demos, metric="euclidean", coordinates=domain.coordinates))).policy,
-        "Monte Carlo MMP": lambda: learning.mmp(mdp, demos).policy,
-        "bootstrapped MMP": lambda: learning.bootstrapped_mmp(mdp, demos).policy,
-        "Monte Carlo LPAL": lambda: learning.lpal(mdp, demos).policy,
-        "bootstrapped LPAL": lambda: learning.bootstrapped_lpal(mdp, demos).policy,
-    }
-
-
 def run(spec: RunSpec) -> list[dict]:
     """Every method on one (size, regions, seed): one record dict per method."""
     domain = gridworld(spec.size, spec.regions, seed=spec.seed)
@@ -72,11 +60,11 @@ def run(spec: RunSpec) -> list[dict]:
         return dict(size=spec.size, regions=spec.regions, horizon=spec.horizon, seed=spec.seed, method=method,
                     exact=exact, monte_carlo=mc, monte_carlo_se=se, seconds=seconds)
 
-    records = [score("expert", expert, float("nan"))]
-    for method, learn in _learners(domain, demos).items():
-        t0 = time.perf_counter()
-        policy = learn()
-        records.append(score(method, policy, time.perf_counter() - t0))
+    records = [score(METHODS[0], expert, float("nan"))]
+    context = registry.Context(expert_policy=expert, coordinates=domain.coordinates)
+    for entry in registry.TABLE2:
+        learned = entry.learn(mdp, demos, context)
+        records.append(score(entry.key, learned.policy, learned.seconds))
     return records
 
 

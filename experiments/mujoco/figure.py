@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments import registry
 from experiments.output import csv_text
 
-METHODS = (("monte_carlo_mmp", "mmp", "Monte Carlo MMP"), ("bootstrapped_mmp", "bootstrapped-mmp", "bootstrapped MMP"),
-           ("monte_carlo_lpal", "lpal", "Monte Carlo LPAL"), ("bootstrapped_lpal", "bootstrapped-lpal", "bootstrapped LPAL"))
+METHODS = registry.MUJOCO_FIG7
 DEMO_LENGTH = {"racetrack-1": 20, "racetrack-2": 40}
 METRICS = ("reward_per_step", "steps_to_finish", "wall_contacts_per_step", "finish_rate")
 LABELS = {"reward_per_step": "reward per step", "steps_to_finish": "steps to the finish",
@@ -75,18 +75,18 @@ def _group(args) -> list[dict]:
     import abstraction
     import sim
     from abstraction.evaluation import predict_episode
-    from experiments.registry import Context, method
 
     track, samples, seed, n, n_max, episodes, keys = args
     env, disc, mdp, report, expert = _setup(track, samples)
     demos = _demos(track, samples, seed, n_max)[:n]
-    ctx = Context(expert_policy=expert, coordinates=report.domain.coordinates)
+    ctx = registry.Context(expert_policy=expert, coordinates=report.domain.coordinates)
     rows = []
-    for key, name, label in METHODS:
-        if key not in keys:
+    for entry in METHODS:
+        if entry.key not in keys:
             continue
         t0 = time.process_time()
-        policy, weights = method(name).run(mdp, demos, ctx)
+        learned = entry.learn(mdp, demos, ctx)
+        policy, weights = learned.policy, learned.weights
         seconds = time.process_time() - t0
         run_seed = 10_000 * (seed + 1) + 100 * n
         # LPAL's policy is stochastic by construction (Eq. 12): drive it as learned, by sampling
@@ -94,7 +94,7 @@ def _group(args) -> list[dict]:
         table = abstraction.TablePolicy(policy, disc, mode="sample", seed=run_seed)
         trajs = sim.drive(env, table, episodes=episodes, seed=run_seed)
         pred = predict_episode(report.domain, policy, horizon=MAX_STEPS)
-        rows.append(dict(track=track, method=key, label=label, seed=seed, n_trajectories=n, learn_cpu_seconds=seconds,
+        rows.append(dict(track=track, method=entry.key, label=entry.label, seed=seed, n_trajectories=n, learn_cpu_seconds=seconds,
                          **_measure(trajs), predicted_reward_per_step=pred.reward_per_step,
                          predicted_finish_rate=pred.finish_rate,
                          weights="" if weights is None else " ".join(f"{x:.4g}" for x in weights)))
@@ -144,7 +144,7 @@ def plot(rows: list[dict], track: str) -> bytes:
     expert = next(r for r in rows if r["method"] == "expert")
     fig, axes = plt.subplots(1, 4, figsize=(18, 4.2))
     for ax, metric in zip(axes, METRICS):
-        for key, _, label in METHODS:
+        for key, label in ((e.key, e.label) for e in METHODS):
             ns = sorted(n for (m, n) in summary if m == key)
             if not ns:
                 continue
@@ -172,7 +172,7 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
     expert = next(r for r in rows if r["method"] == "expert")
     ns = sorted({n for (_, n) in summary})
     table = []
-    for key, _, label in METHODS:
+    for key, label in ((e.key, e.label) for e in METHODS):
         for n in ns:
             if (key, n) not in summary:
                 continue
@@ -245,9 +245,8 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                    "feature does not require hitting walls.")
     out.append("* Neither MMP variant improves monotonically with n, and the two are within a seed's spread of each "
                "other.")
-    from experiments.registry import MMP_OPTIONS
-
-    for key, label in (("bootstrapped_mmp", "bootstrapped MMP"), ("monte_carlo_mmp", "Monte Carlo MMP")):
+    for entry in (e for e in reversed(METHODS) if "step" in e.options):  # the MMP variants
+        key, label, options = entry.key, entry.label, entry.options
         runs = [r for r in rows if r["method"] == key]
         stuck = [r for r in runs if r["weights"] and not any(float(x) for x in r["weights"].split())]
         if runs:
@@ -259,7 +258,7 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                 continue
             out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
                        f"{both} of them returned w = 0, the subgradient's start: none of its "
-                       f"{MMP_OPTIONS['iterations']} constant steps of {MMP_OPTIONS['step']:g} found a lower loss "
+                       f"{options['iterations']} constant steps of {options['step']:g} found a lower loss "
                        f"(Eq. {'17' if key.startswith('boot') else '8'}) than w = 0, and the greedy policy of w = 0 "
                        "stands still. That is the fixed step size of the subgradient method failing, not the loss "
                        "preferring w = 0 (learning.mmp's schedule='polyak' finds lower losses on the runs we checked).")
@@ -273,7 +272,7 @@ def reproduce(args: argparse.Namespace) -> int:
                               else (args.seeds, args.max_trajectories, args.episodes))
     if seeds < 1 or n_max < 1 or episodes < 1:
         raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
-    keys = tuple(k for k, _, _ in METHODS)
+    keys = tuple(e.key for e in METHODS)
     if args.methods:
         unknown = set(args.methods) - set(keys)
         if unknown:

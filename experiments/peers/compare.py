@@ -20,12 +20,10 @@ from typing import Callable, NamedTuple
 import numpy as np
 import scipy
 
+from experiments import registry
 from experiments.output import atomic_write_text, markdown_table, stamp
 from experiments.peers.cases import CASES, DRAWS, RUN_DIR, Case, demo_path, peer_path
 from learning import MDP, average_reward, bootstrapped_maxent_irl, feature_expectations, maxent_irl
-from learning.generalize import knn, regression
-from learning.lpal import lpal
-from learning.mmp import bootstrapped_mmp
 
 PEER_CONFIGS = {"issue": "imitation MCE-IRL, issue settings", "defaults": "imitation MCE-IRL, its defaults"}
 
@@ -49,35 +47,16 @@ def load_problem(path: Path) -> Problem:
                    int(d["horizon"]), float(d["expert_value"]))
 
 
-def _lpal_with(generaliser: Callable[[Problem], np.ndarray]) -> Callable[[Problem], np.ndarray]:
-    def run(p: Problem) -> np.ndarray:
-        return lpal(p.mdp, expert_features=feature_expectations(p.mdp, generaliser(p))).policy
-    return run
-
-
-# name -> learner (problem -> policy). Each call is timed whole (generaliser included).
-LEARNERS: dict[str, Callable[[Problem], np.ndarray]] = {
-    "maxent_irl (soft policy)": lambda p: maxent_irl(p.mdp, p.demos).policy,
-    "maxent_irl (greedy on learned reward)": lambda p: maxent_irl(p.mdp, p.demos, policy="greedy").policy,
-    "bootstrapped_maxent_irl (soft policy)": lambda p: bootstrapped_maxent_irl(p.mdp, p.demos).policy,
-    "bootstrapped_maxent_irl (greedy on learned reward)":
-        lambda p: bootstrapped_maxent_irl(p.mdp, p.demos, policy="greedy").policy,
-    "bootstrapped_mmp": lambda p: bootstrapped_mmp(p.mdp, p.demos).policy,
-    "LPAL + Euclidean k-NN": _lpal_with(lambda p: knn(p.mdp, p.demos, coordinates=p.coordinates)),
-    "LPAL + Manhattan k-NN": _lpal_with(lambda p: knn(p.mdp, p.demos, metric="manhattan")),
-    "LPAL + regression": _lpal_with(lambda p: regression(p.mdp, p.demos, coordinates=p.coordinates)),
-}
-
-
 def run_ours(case: Case, seed: int, run_dir: Path) -> dict[str, dict]:
     p = load_problem(demo_path(case, seed, run_dir))
     out = {}
-    for name, learner in LEARNERS.items():
+    context = registry.Context(coordinates=p.coordinates)
+    for entry in registry.PEERS:  # each call timed whole, generaliser included
         wall, cpu = time.perf_counter(), time.process_time()
-        policy = learner(p)
+        policy = entry.learn(p.mdp, p.demos, context).policy
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
         value = average_reward(p.mdp, policy, p.weights, p.horizon)
-        out[name] = {"fraction": value / p.expert_value, "cpu_seconds": cpu, "seconds": wall}
+        out[entry.key] = {"fraction": value / p.expert_value, "cpu_seconds": cpu, "seconds": wall}
     return out
 
 
@@ -160,7 +139,7 @@ def summarise(results: dict, peers: dict, probes: dict, draws: int) -> tuple[str
         ours = results[case.name]
         rows = []
         stats = {}
-        for name in LEARNERS:
+        for name in (e.key for e in registry.PEERS):
             fr = [ours[s][name]["fraction"] for s in range(draws)]
             cpu = [ours[s][name]["cpu_seconds"] for s in range(draws)]
             wall = [ours[s][name]["seconds"] for s in range(draws)]

@@ -15,9 +15,7 @@ import hashlib
 import io
 import json
 import os
-import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -25,6 +23,7 @@ import numpy as np
 
 import learning
 import models
+from experiments import registry
 from experiments.output import atomic_write_text, csv_text
 from learning.domains.racetrack import RacetrackDomain, racetrack
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH, PAPER_TRIALS, monte_carlo_race_metrics, race_metrics
@@ -35,12 +34,6 @@ TRACKS = {"racetrack-1": "fixed", "racetrack-2": "random"}  # start of each trac
 # ~200 successors, and soft local homomorphism's one-step local MDPs would become ~200-state
 # LPs (Eq. 24) that do not fit in memory. The paper does not say where a lap restarts.
 RESTART = {"racetrack-2": "fixed"}
-# The analytically bootstrapped learners take alpha from the demonstrations' first states
-# (learning.mdp.with_initial): on racetrack 2's random start, the model's alpha puts almost
-# all occupancy on states one demonstration never saw, and Eqs. 17/19 then barely constrain
-# the learner. On racetrack 1 (fixed start) both are the same distribution. The model-alpha
-# variants run with ``apprentice reproduce fig7 --diagnose``.
-BOOTSTRAP_INITIAL = "demonstrations"
 # The smoke runs (``--quick``) use the 8-cell test track: same pipeline, seconds instead of minutes.
 QUICK_TRACK = "tiny"
 START = {**TRACKS, QUICK_TRACK: "fixed"}
@@ -54,101 +47,7 @@ METRIC_LABELS = {
 }
 
 
-@dataclass(frozen=True)
-class Method:
-    """``run(domain, demos, expert_policy, cache) -> (policy (S, A), learning seconds)``."""
-
-    key: str
-    label: str
-    run: Callable
-
-
-def _timed(fn, *args, **kwargs):
-    t0 = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - t0
-
-
-def _generalised(name: str, d: RacetrackDomain, demos, expert, cache: dict):
-    """A generalised expert policy (section 6), computed once per demonstration set: the
-    generaliser alone and LPAL on its feature counts share it, and LPAL's learning time
-    includes it, as in Table 5 (LPAL with homomorphism = homomorphism + LPAL)."""
-    if name not in cache:
-        from learning.generalize import complete_policy, knn, soft_local_homomorphism
-
-        if name == "complete":
-            cache[name] = _timed(complete_policy, expert, d.mdp)
-        elif name == "homomorphism":
-            cache[name] = _timed(soft_local_homomorphism, d.mdp, demos)
-        elif name == "knn":
-            cache[name] = _timed(knn, d.mdp, demos, metric="manhattan")
-        else:
-            raise ValueError(f"unknown generaliser {name!r}")
-    return cache[name]
-
-
-def _alone(name: str):
-    def run(d, demos, expert, cache):
-        return _generalised(name, d, demos, expert, cache)
-    return run
-
-
-def _lpal_on(name: str):
-    """Section 7.2: LPAL against the exact (Eq. 5) feature counts of a generalised policy."""
-    def run(d, demos, expert, cache):
-        policy, seconds = _generalised(name, d, demos, expert, cache)
-        t0 = time.perf_counter()
-        v = learning.feature_expectations(d.mdp, policy)
-        out = learning.lpal(d.mdp, expert_features=v).policy
-        return out, seconds + time.perf_counter() - t0
-    return run
-
-
-# Subgradient options of the MMP learners on the racetrack. The defaults (unit step, 1/sqrt(t))
-# suit the gridworld's [0, 1] rewards; here the margin must beat deviation costs with weights of
-# order 100 (the true weights are 5 and 200), so each MMP variant takes the best of a small grid
-# (defaults; step 10 / 30 constant; step 100 / sqrt with 30 / 50 iterations), tuned on one
-# trajectory with seeds 100-102 of both tracks, seeds the experiments do not use.
-MMP_OPTIONS: dict[str, dict] = {
-    "monte_carlo_mmp": {"step": 10.0, "schedule": "constant", "iterations": 50},  # tuning: 0.991 of expert
-    "bootstrapped_mmp": {"step": 30.0, "schedule": "constant", "iterations": 30},  # tuning: 0.886 of expert
-}
-MMP_OPTIONS_NOTE = (
-    "MMP subgradient options (tuned on seeds 100-102, one trajectory, both tracks): Monte Carlo MMP "
-    "step 10 constant, 50 iterations (0.991 of the expert in tuning); bootstrapped MMP step 30 constant, 30 iterations (0.886)."
-)
-
-
-def _learner(fn_name: str, key: str | None = None, **extra):
-    def run(d, demos, expert, cache):
-        fn = getattr(learning, fn_name)
-        result, seconds = _timed(fn, d.mdp, demos, **(MMP_OPTIONS.get(key, {}) if key else {}), **extra)
-        return result.policy, seconds
-    return run
-
-
-FIG5 = (
-    Method("lpal_complete", "LPAL with complete policy", _lpal_on("complete")),
-    Method("lpal_homomorphism", "LPAL with soft local homomorphism", _lpal_on("homomorphism")),
-    Method("lpal_knn", "LPAL with Manhattan k-NN", _lpal_on("knn")),
-    Method("homomorphism", "soft local homomorphism", _alone("homomorphism")),
-    Method("knn", "Manhattan k-NN", _alone("knn")),
-)
-FIG7 = (
-    Method("monte_carlo_mmp", "Monte Carlo MMP", _learner("mmp", "monte_carlo_mmp")),
-    Method("bootstrapped_mmp", "analytically bootstrapped MMP",
-           _learner("bootstrapped_mmp", "bootstrapped_mmp", initial=BOOTSTRAP_INITIAL)),
-    Method("monte_carlo_lpal", "Monte Carlo LPAL", _learner("lpal")),
-    Method("bootstrapped_lpal", "analytically bootstrapped LPAL",
-           _learner("bootstrapped_lpal", initial=BOOTSTRAP_INITIAL)),
-)
-DIAGNOSTIC = (
-    Method("bootstrapped_mmp_model_start", "bootstrapped MMP, alpha = the model's (diagnostic)",
-           _learner("bootstrapped_mmp", "bootstrapped_mmp")),
-    Method("bootstrapped_lpal_model_start", "bootstrapped LPAL, alpha = the model's (diagnostic)",
-           _learner("bootstrapped_lpal")),
-)
-FIGURES = {"fig5": FIG5, "fig7": FIG7, "fig7-diagnostic": DIAGNOSTIC}
+FIGURES = {"fig5": registry.FIG5, "fig7": registry.FIG7, "fig7-diagnostic": registry.FIG7_DIAGNOSTIC}
 
 # The paper's learning times in seconds (Tables 5 and 6): method -> (racetrack 1, racetrack 2)
 PAPER_SECONDS = {
@@ -210,11 +109,12 @@ def _run_group(args) -> list[dict]:
     d, expert = domain_and_expert(track)
     demos = demonstrations(track, seed, n_max)[:n]
     rows = []
-    cache: dict = {}
-    for method in FIGURES[figure]:
-        policy, seconds = method.run(d, demos, expert, cache)
-        rows.append(dict(figure=figure, track=track, method=method.key, label=method.label, seed=seed,
-                         n_trajectories=n, seconds=seconds, **score(track, policy, 10_000 + seed)))
+    cache: dict = {}  # the generalised policy of this demonstration set, shared by its methods
+    context = registry.Context(expert_policy=expert, coordinates=d.coordinates)
+    for entry in FIGURES[figure]:
+        learned = entry.learn(d.mdp, demos, context, cache)
+        rows.append(dict(figure=figure, track=track, method=entry.key, label=entry.label, seed=seed,
+                         n_trajectories=n, seconds=learned.seconds, **score(track, learned.policy, 10_000 + seed)))
     return rows
 
 
@@ -223,9 +123,14 @@ def paper_seconds(method: str, track: str) -> float | None:
     return {"racetrack-1": PAPER_SECONDS[method][0], "racetrack-2": PAPER_SECONDS[method][1]}.get(track)
 
 
+# The MMP options of Fig. 7 as the cache tags have always hashed them (results key -> options)
+_MMP_TAG = {e.key: {k: v for k, v in e.options.items() if k != "initial"}
+            for e in registry.FIG7 if e.method.learner in (learning.mmp, learning.bootstrapped_mmp)}
+
+
 def _cache_file(cache_dir: Path, group) -> Path:
     figure, track, seed, n, n_max = group
-    options = json.dumps([MMP_OPTIONS, BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [], sort_keys=True)
+    options = json.dumps([_MMP_TAG, registry.BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [], sort_keys=True)
     options += json.dumps(RESTART, sort_keys=True)
     tag = hashlib.sha1(options.encode()).hexdigest()[:8]
     return cache_dir / figure / f"{track}-seed{seed}-n{n}-of{n_max}-{tag}.json"
@@ -311,7 +216,7 @@ def plot(rows: list[dict], figure: str, tracks) -> bytes:
     from matplotlib.ticker import MaxNLocator
 
     summary = summarise(rows)
-    methods = [m for m in FIGURES[figure]]
+    methods = FIGURES[figure]
     fig, axes = plt.subplots(len(tracks), 3, figsize=(13, 3.6 * len(tracks)), squeeze=False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, track in enumerate(tracks):
