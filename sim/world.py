@@ -63,50 +63,33 @@ def wall_boxes(track: Track, cell_size: float, thickness: float = WALL_THICKNESS
     """
     road = np.zeros((track.height + 2, track.width + 2), dtype=bool)  # padded: outside = off-road
     road[1:-1, 1:-1] = track.road
-    boxes: list[Box] = []
     t, h = thickness, height
-
-    def flush(run, line, side, horizontal):
-        start, end = run
-        length = (end - start) * cell_size
-        mid = (start + end) / 2 * cell_size
-        offset = line * cell_size + side * t / 2
-        if horizontal:
-            boxes.append(Box((mid, offset, h / 2), (length / 2, t / 2, h / 2)))
-        else:
-            boxes.append(Box((offset, mid, h / 2), (t / 2, length / 2, h / 2)))
-
-    # Horizontal borders: line b separates map rows b-1 (below) and b (above).
-    for b in range(track.height + 1):
-        run, run_side = None, 0
-        for x in range(track.width + 1):
-            side = 0
-            if x < track.width:
-                below, above = road[b, x + 1], road[b + 1, x + 1]
-                side = (1 if below else -1) if below != above else 0  # wall on the off-road side
-            if run is not None and side != run_side:
-                flush(run, b, run_side, True)
-                run = None
-            if side and run is None:
-                run, run_side = [x, x + 1], side
-            elif side:
-                run[1] = x + 1
-    # Vertical borders: line a separates map columns a-1 (left) and a (right).
-    for a in range(track.width + 1):
-        run, run_side = None, 0
-        for y in range(track.height + 1):
-            side = 0
-            if y < track.height:
-                left, right = road[y + 1, a], road[y + 1, a + 1]
-                side = (1 if left else -1) if left != right else 0
-            if run is not None and side != run_side:
-                flush(run, a, run_side, False)
-                run = None
-            if side and run is None:
-                run, run_side = [y, y + 1], side
-            elif side:
-                run[1] = y + 1
+    boxes: list[Box] = []
+    # Horizontal borders (line b between map rows b-1 and b), then vertical ones (the same
+    # scan of the transposed map: line a between map columns a-1 and a).
+    for horizontal, grid in ((True, road), (False, road.T)):
+        for line, start, end, side in _border_runs(grid):
+            length = (end - start) * cell_size
+            mid = (start + end) / 2 * cell_size
+            offset = line * cell_size + side * t / 2
+            if horizontal:
+                boxes.append(Box((mid, offset, h / 2), (length / 2, t / 2, h / 2)))
+            else:
+                boxes.append(Box((offset, mid, h / 2), (t / 2, length / 2, h / 2)))
     return boxes
+
+
+def _border_runs(road: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """``(line, start, end, side)`` for every straight run of walls between consecutive rows
+    of the padded ``road`` map: cells ``start..end-1`` along the line, ``side`` +1 when the
+    off-road cell is on the higher row (the wall sits on the off-road side), -1 otherwise."""
+    runs = []
+    for line in range(road.shape[0] - 1):
+        lower, upper = road[line, 1:-1], road[line + 1, 1:-1]
+        sides = np.where(lower != upper, np.where(lower, 1, -1), 0)
+        edges = np.flatnonzero(np.diff(np.r_[0, sides, 0]))  # where the side changes: runs' ends
+        runs += [(line, int(s), int(e), int(sides[s])) for s, e in zip(edges[:-1], edges[1:]) if sides[s]]
+    return runs
 
 
 def road_tiles(track: Track, cell_size: float) -> list[Box]:
@@ -216,9 +199,33 @@ def build_track(
     if decision_period <= 0 or substeps < 1:
         raise ValueError(f"need decision_period > 0 and substeps >= 1, got {decision_period}, {substeps}")
     cs = float(cell_size)
+    spec = _spec(track, cs, decision_period / substeps)
+    tiles, walls = _add_scenery(spec.worldbody, track, cs)
+    start = _attach_car(spec, track, cs, car_xml)
+    model, mass = _compile_with_servos(spec, servo_ratio)
+    sensor_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "car/wall_contact")
+    if sensor_id < 0:
+        raise ValueError("the car model has no 'wall_contact' sensor")
+    return World(
+        track=track,
+        geometry=TrackGeometry(track, cs, float(decision_period)),
+        spec=spec,
+        model=model,
+        substeps=int(substeps),
+        walls=walls,
+        tiles=tiles,
+        start_centre=start,
+        wall_sensor=int(model.sensor_adr[sensor_id]),
+        car_mass=mass,
+        bumper_radius=float(model.geom_size[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "car/bumper"), 0]),
+    )
+
+
+def _spec(track: Track, cs: float, timestep: float) -> mujoco.MjSpec:
+    """An empty world with the solver options the rollouts rely on."""
     spec = mujoco.MjSpec()
     spec.modelname = f"racetrack_{track.name}"
-    spec.option.timestep = decision_period / substeps
+    spec.option.timestep = timestep
     # Explicit Euler: with kv * dt / m = 1 the velocity servo is dead-beat; joint damping
     # is integrated implicitly by Euler anyway.
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
@@ -230,8 +237,11 @@ def build_track(
     spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SPECULATIVE
     spec.stat.center = [track.width * cs / 2, track.height * cs / 2, 0]
     spec.stat.extent = max(track.width, track.height) * cs
+    return spec
 
-    world = spec.worldbody
+
+def _add_scenery(world, track: Track, cs: float) -> tuple[list[Box], list[Box]]:
+    """Light, ground, road tiles, walls, start and finish sites; returns (tiles, walls)."""
     world.add_light(pos=[track.width * cs / 2, track.height * cs / 2, 40], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
     world.add_geom(
         name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[track.width * cs, track.height * cs, 0.1],
@@ -249,14 +259,24 @@ def build_track(
         for x, y in cells:
             world.add_site(name=f"{kind}_{x}_{y}", type=mujoco.mjtGeom.mjGEOM_BOX,
                            pos=[(x + 0.5) * cs, (y + 0.5) * cs, 0.02], size=[cs / 2, cs / 2, 0.01], rgba=rgba)
+    return tiles, walls
 
+
+def _attach_car(spec: mujoco.MjSpec, track: Track, cs: float, car_xml: str | Path | None) -> np.ndarray:
+    """Attach the car at the centre of the first start cell; returns that centre (x, y)."""
     start = np.array([(track.start_cells[0][0] + 0.5) * cs, (track.start_cells[0][1] + 0.5) * cs])
     car = mujoco.MjSpec.from_file(str(car_xml or models.CAR_XML))
-    frame = world.add_frame(pos=[start[0], start[1], 0.0])
+    frame = spec.worldbody.add_frame(pos=[start[0], start[1], 0.0])
     spec.attach(car, prefix="car/", frame=frame)
     # With ref = the attachment point, qpos of the slide joints is the world position.
     spec.joint("car/x").ref = float(start[0])
     spec.joint("car/y").ref = float(start[1])
+    return start
+
+
+def _compile_with_servos(spec: mujoco.MjSpec, servo_ratio: float) -> tuple[mujoco.MjModel, float]:
+    """Compile once for the car's mass, set the servo gain ``kv = servo_ratio * mass / dt``,
+    compile again and check the car's joints; returns (model, car mass)."""
     model = spec.compile()
     car_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "car/car")
     mass = float(model.body_subtreemass[car_body])
@@ -268,19 +288,4 @@ def build_track(
     model = spec.compile()
     if model.nq != 2 or model.nv != 2 or model.nu != 2:
         raise ValueError(f"the car model must have exactly two slide joints and two actuators (nq={model.nq}, nu={model.nu})")
-    sensor_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "car/wall_contact")
-    if sensor_id < 0:
-        raise ValueError("the car model has no 'wall_contact' sensor")
-    return World(
-        track=track,
-        geometry=TrackGeometry(track, cs, float(decision_period)),
-        spec=spec,
-        model=model,
-        substeps=int(substeps),
-        walls=walls,
-        tiles=tiles,
-        start_centre=start,
-        wall_sensor=int(model.sensor_adr[sensor_id]),
-        car_mass=mass,
-        bumper_radius=float(model.geom_size[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "car/bumper"), 0]),
-    )
+    return model, mass

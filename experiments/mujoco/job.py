@@ -184,6 +184,31 @@ def _load_demonstrations(path: Path, track: str):
     return trajs
 
 
+@dataclass
+class Demonstrations:
+    """The expert of the estimated model and the demonstrations it gave (driven or loaded)."""
+
+    expert: np.ndarray  # (S, A) optimal policy of the estimated model under the true weights
+    trajectories: list  # sim.Trajectory, continuous
+    pairs: list  # discretised (state, action) demonstrations
+    source: str
+
+    def summary(self) -> dict[str, Any]:
+        return {"source": self.source, "trajectories": len(self.pairs), "pairs": int(sum(len(d) for d in self.pairs)),
+                "distinct_states": int(len({s for d in self.pairs for s, _ in d})),
+                "finished": int(sum(t.finished for t in self.trajectories))}
+
+
+@dataclass
+class PolicyRun:
+    """One raced policy: the expert, the learned one or the comparison, and its MuJoCo episodes."""
+
+    slot: str  # its results.json key
+    policy: np.ndarray  # (S, A)
+    learning: dict[str, Any] | None = None  # method, key, label, learn seconds, weights (learned slots)
+    episodes: list = field(default_factory=list)  # sim.Trajectory per raced episode
+
+
 def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") -> dict[str, Any]:
     """Run every stage (see the module docstring); returns the results dict (also written)."""
     cfg.validate()
@@ -197,108 +222,109 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
             disc = abstraction.Discretizer.for_env(env)
             # recorded demonstrations are checked before the (possibly long) estimation
             loaded = None if cfg.demonstrations is None else _load_demonstrations(cfg.demonstrations, env.track.name)
-        with stages.stage("estimate / load model", 1) as st:
-            cache = None if cfg.no_cache else (cfg.cache_dir or "default")
-            mdp, report = abstraction.estimate_model(env, samples=cfg.samples, seed=cfg.model_seed, jobs=cfg.jobs,
-                                                     gamma=cfg.gamma, start=cfg.start, cache_dir=cache,
-                                                     holdout_pairs=cfg.holdout_pairs, progress=st.update)
-            domain = report.domain
-        results["model"] = report.summary()
-        results["model"]["cache_path"] = str(report.cache_path) if report.cache_path else None
-
+        mdp, report = _estimate(cfg, env, stages)
+        results["model"] = {**report.summary(), "cache_path": str(report.cache_path) if report.cache_path else None}
         recorder = sim.Recorder(rrd, env.world)
         try:
-            n_demo = cfg.demos if cfg.demonstrations is None else 0
-            with stages.stage("expert demonstrations", max(n_demo, 1)) as st:
-                expert = learning.plan(mdp, TRUE_WEIGHTS)
-                expert_ctl = abstraction.TablePolicy(expert, disc)
-                if cfg.demonstrations is None:
-                    demo_trajs = sim.drive(env, _Counting(expert_ctl, st), episodes=cfg.demos, seed=DEMO_SEED + cfg.seed,
-                                           recorder=recorder, label="demonstration", discretizer=disc)
-                    source = "expert table policy (optimal in the estimated model) driven in MuJoCo"
-                else:
-                    demo_trajs = loaded
-                    for i, t in enumerate(demo_trajs):
-                        _replay(recorder, env, t, i, disc)
-                    source = str(cfg.demonstrations)
-                demos = abstraction.discretize_demonstrations(demo_trajs, disc)
-            results["demonstrations"] = {
-                "source": source, "trajectories": len(demos), "pairs": int(sum(len(d) for d in demos)),
-                "distinct_states": int(len({s for d in demos for s, _ in d})),
-                "finished": int(sum(t.finished for t in demo_trajs)),
-            }
-
-            ctx = Context(expert_policy=expert, coordinates=domain.coordinates)
-            learners = [("learned", chosen)]
-            if cfg.compare and chosen.key != COMPARED:
-                learners.append((COMPARED, find_method("mmp")))
-            policies: dict[str, np.ndarray] = {"expert": expert}
-            learn_info: dict[str, dict] = {}
-            with stages.stage("learn", len(learners)) as st:
-                for slot, m in learners:
-                    t0, c0 = time.perf_counter(), time.process_time()
-                    policy, weights = m.run(mdp, demos, ctx)
-                    learn_info[slot] = {"method": m.name, "key": m.key, "label": m.label,
-                                        "learn_seconds": time.perf_counter() - t0,
-                                        "learn_cpu_seconds": time.process_time() - c0,
-                                        "weights": None if weights is None else [float(w) for w in weights]}
-                    policies[slot] = policy
-                    st.advance()
-
-            measured: dict[str, list] = {}
-            order = ["expert", *[slot for slot, _ in learners]]
-            with stages.stage("race in MuJoCo", cfg.episodes * len(order)) as st:
-                for slot in order:
-                    ctl = abstraction.TablePolicy(policies[slot], disc, mode=cfg.policy_mode, seed=cfg.seed)
-                    rec = recorder if slot == "learned" else None
-                    measured[slot] = sim.drive(env, _Counting(ctl, st), episodes=cfg.episodes, seed=cfg.seed,
-                                               recorder=rec, label="learned", discretizer=disc)
-                    st.advance()
+            shown = _demonstrate(cfg, env, disc, mdp, loaded, recorder, stages)
+            results["demonstrations"] = shown.summary()
+            runs = [PolicyRun("expert", shown.expert),
+                    *_learn(cfg, chosen, mdp, shown, Context(shown.expert, report.domain.coordinates), stages)]
+            _race(cfg, env, disc, runs, recorder, stages)
             recorder.close()
         except BaseException:
             recorder.abort()
             env.close()
             raise
-
-        with stages.stage("check model vs MuJoCo", len(order)) as st:
-            _evaluate(cfg, env, domain, order, policies, measured, learn_info, results, st)
-
+        with stages.stage("check model vs MuJoCo", len(runs)) as st:
+            expert_rps = None
+            for run in runs:
+                results[run.slot] = _evaluate(cfg, env, report.domain, run, expert_rps)
+                expert_rps = expert_rps or results["expert"]["reward_per_step"]
+                st.advance()
     if cfg.compare and chosen.key == COMPARED:
         results[COMPARED] = results["learned"]  # the chosen method is the comparison: same keys, one run
     env.close()
-    results["diagnosis"] = diagnose(results, order)
+    results["diagnosis"] = diagnose(results, [run.slot for run in runs])
     results["stages"] = stages.seconds
     results["rrd"] = str(rrd)
-    results["runs"] = {"demonstration": len(demos) if cfg.demonstrations is None else len(demo_trajs),
-                       "learned": cfg.episodes}
+    results["runs"] = {"demonstration": len(shown.trajectories), "learned": cfg.episodes}
     out = rrd.with_name("results.json")
     atomic_write_text(out, json.dumps(results, indent=2, sort_keys=False, default=float) + "\n")
     results["results_path"] = str(out)
     return results
 
 
-def _evaluate(cfg: RaceConfig, env, domain, order, policies, measured, learn_info, results, stage) -> None:
-    """Per compared policy: the model's predictions beside the MuJoCo measurements (into ``results``)."""
-    expert_rps = None
-    for slot in order:
-        executed = greedy(policies[slot]) if cfg.policy_mode == "greedy" else policies[slot]
-        pred = predict_episode(domain, executed, horizon=cfg.max_steps, gamma=cfg.gamma)
-        meas = measure_episodes(measured[slot], gamma=cfg.gamma)
-        block = _figures(pred, meas, expert_rps)
-        # the same prediction with the visited pairs re-estimated from the visited states
-        on_policy, n_pairs = on_policy_model(env, domain, measured[slot], seed=cfg.seed + 7, jobs=cfg.jobs)
-        onp = predict_episode(on_policy, executed, horizon=cfg.max_steps, gamma=cfg.gamma)
-        block["on_policy_predicted_value"] = float(onp.race_value)
-        block["on_policy_value_error"] = float((onp.race_value - meas.race_value) / abs(meas.race_value)) \
-            if meas.race_value else float("nan")
-        block["on_policy_pairs"] = n_pairs
-        if slot == "expert":
-            expert_rps = meas.reward_per_step
-            block["method"] = "optimal policy of the estimated model under (5, 0, 200)"
+def _estimate(cfg: RaceConfig, env, stages: Stages):
+    """Stage 2: the estimated discrete MDP and its report (abstraction.estimate_model)."""
+    with stages.stage("estimate / load model", 1) as st:
+        cache = None if cfg.no_cache else (cfg.cache_dir or "default")
+        return abstraction.estimate_model(env, samples=cfg.samples, seed=cfg.model_seed, jobs=cfg.jobs,
+                                          gamma=cfg.gamma, start=cfg.start, cache_dir=cache,
+                                          holdout_pairs=cfg.holdout_pairs, progress=st.update)
+
+
+def _demonstrate(cfg: RaceConfig, env, disc, mdp, loaded, recorder, stages: Stages) -> Demonstrations:
+    """Stage 3: plan the expert in the model, drive it in MuJoCo (or replay ``loaded``), discretise."""
+    with stages.stage("expert demonstrations", max(cfg.demos if loaded is None else 0, 1)) as st:
+        expert = learning.plan(mdp, TRUE_WEIGHTS)
+        if loaded is None:
+            trajs = sim.drive(env, _Counting(abstraction.TablePolicy(expert, disc), st), episodes=cfg.demos,
+                              seed=DEMO_SEED + cfg.seed, recorder=recorder, label="demonstration", discretizer=disc)
+            source = "expert table policy (optimal in the estimated model) driven in MuJoCo"
         else:
-            block.update(learn_info[slot])
-        results[slot] = block
-        stage.advance()
+            trajs = loaded
+            for i, t in enumerate(trajs):
+                _replay(recorder, env, t, i, disc)
+            source = str(cfg.demonstrations)
+        return Demonstrations(expert, trajs, abstraction.discretize_demonstrations(trajs, disc), source)
+
+
+def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, stages: Stages) -> list[PolicyRun]:
+    """Stage 4: the chosen method and, unless it is the same, Monte Carlo MMP beside it."""
+    learners = [("learned", chosen)]
+    if cfg.compare and chosen.key != COMPARED:
+        learners.append((COMPARED, find_method(COMPARED)))
+    runs = []
+    with stages.stage("learn", len(learners)) as st:
+        for slot, m in learners:
+            t0, c0 = time.perf_counter(), time.process_time()
+            policy, weights = m.run(mdp, shown.pairs, ctx)
+            runs.append(PolicyRun(slot, policy, {
+                "method": m.name, "key": m.key, "label": m.label, "learn_seconds": time.perf_counter() - t0,
+                "learn_cpu_seconds": time.process_time() - c0,
+                "weights": None if weights is None else [float(w) for w in weights]}))
+            st.advance()
+    return runs
+
+
+def _race(cfg: RaceConfig, env, disc, runs: list[PolicyRun], recorder, stages: Stages) -> None:
+    """Stage 5: every policy over the same seeded episodes (common random numbers); the
+    learned policy's episodes go to the recording."""
+    with stages.stage("race in MuJoCo", cfg.episodes * len(runs)) as st:
+        for run in runs:
+            ctl = abstraction.TablePolicy(run.policy, disc, mode=cfg.policy_mode, seed=cfg.seed)
+            rec = recorder if run.slot == "learned" else None
+            run.episodes = sim.drive(env, _Counting(ctl, st), episodes=cfg.episodes, seed=cfg.seed,
+                                     recorder=rec, label="learned", discretizer=disc)
+            st.advance()
+
+
+def _evaluate(cfg: RaceConfig, env, domain, run: PolicyRun, expert_rps: float | None) -> dict[str, Any]:
+    """One policy's results.json block: the model's predictions beside the MuJoCo measurements."""
+    executed = greedy(run.policy) if cfg.policy_mode == "greedy" else run.policy
+    pred = predict_episode(domain, executed, horizon=cfg.max_steps, gamma=cfg.gamma)
+    meas = measure_episodes(run.episodes, gamma=cfg.gamma)
+    block = _figures(pred, meas, expert_rps)
+    # the same prediction with the visited pairs re-estimated from the visited states
+    on_policy, n_pairs = on_policy_model(env, domain, run.episodes, seed=cfg.seed + 7, jobs=cfg.jobs)
+    onp = predict_episode(on_policy, executed, horizon=cfg.max_steps, gamma=cfg.gamma)
+    block["on_policy_predicted_value"] = float(onp.race_value)
+    block["on_policy_value_error"] = float((onp.race_value - meas.race_value) / abs(meas.race_value)) \
+        if meas.race_value else float("nan")
+    block["on_policy_pairs"] = n_pairs
+    block.update(run.learning or {"method": "optimal policy of the estimated model under (5, 0, 200)"})
+    return block
 
 
 def _replay(recorder, env, traj, episode: int, disc) -> None:
