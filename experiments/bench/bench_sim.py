@@ -77,21 +77,8 @@ def reliability_table(n: int) -> str:
     return markdown_table(["start level (x, y)", "action", "target level", "P(next level = target)", "P(unchanged)"], rows)
 
 
-def run(quick: bool = False) -> str:
-    import sim
-    from experiments.output import markdown_table
-    from sim.rollout import step_batch
-
-    rng = np.random.default_rng(0)
-    env = sim.RacetrackEnv("racetrack-1", max_steps=10**9)
-    world = env.world
-    load_before = os.getloadavg()[0]
-
-    # 1. Env decision steps.
-    n_steps = 300 if quick else 3000
-    actions = rng.integers(0, 5, n_steps)
-    env.reset(seed=0)
-
+def _env_step_seconds(env, actions: np.ndarray, repeat: int) -> float:
+    """Best wall time of ``RacetrackEnv.step`` over ``actions`` (Python, one env)."""
     def env_steps():
         env.reset(seed=0)
         for a in actions:
@@ -99,26 +86,31 @@ def run(quick: bool = False) -> str:
             if term or trunc:
                 env.reset()
 
-    t_env = _best(env_steps, 2 if quick else 3)
+    env.reset(seed=0)
+    return _best(env_steps, repeat)
 
-    # 2. Batched rollouts.
-    n = 1000 if quick else 10_000
-    states, acts = _states(world, n, rng)
+
+def _rollout_seconds(env, states: np.ndarray, acts: np.ndarray) -> tuple[float, float, float]:
+    """``step_batch`` on 2 and 1 threads: best wall seconds of each and CPU seconds per rollout."""
+    from sim.rollout import step_batch
+
     step_batch(env, states[:100], acts[:100], seed=0)  # warm the thread pool
     t_roll2 = _best(lambda: step_batch(env, states, acts, seed=1, nthread=2), 3)
     cpu0 = time.process_time()  # CPU seconds of all this process's threads
     step_batch(env, states, acts, seed=1, nthread=2)
-    cpu_per_rollout = (time.process_time() - cpu0) / n
+    cpu_per_rollout = (time.process_time() - cpu0) / len(states)
     t_roll1 = _best(lambda: step_batch(env, states, acts, seed=1, nthread=1), 2)
     step_batch(env, states[:10], acts[:10], seed=0, nthread=2)  # back to the default pool
+    return t_roll2, t_roll1, cpu_per_rollout
 
-    # 3. Plain stepping of the same rollouts in Python.
-    physics = env.physics
+
+def _plain_seconds(env, states: np.ndarray, acts: np.ndarray, m_plain: int) -> float:
+    """The same rollouts stepped by ``mj_step`` in Python, scaled from ``m_plain`` of them."""
+    world, physics = env.world, env.physics
     metric = world.geometry.state_to_metres(states)
     targets = physics.discrete_targets(states, acts)
     grips = physics.slip.draw(np.random.default_rng(1), np.linalg.norm(states[:, 2:], axis=1))
     data = mujoco.MjData(physics.model)
-    m_plain = n if quick else 2000
 
     def plain():
         for i in range(m_plain):
@@ -129,7 +121,23 @@ def run(quick: bool = False) -> str:
             for _ in range(world.substeps):
                 mujoco.mj_step(model, data)
 
-    t_plain = _best(plain, 2) * n / m_plain
+    return _best(plain, 2) * len(states) / m_plain
+
+
+def run(quick: bool = False) -> str:
+    import sim
+    from experiments.output import markdown_table
+
+    rng = np.random.default_rng(0)
+    env = sim.RacetrackEnv("racetrack-1", max_steps=10**9)
+    world = env.world
+    load_before = os.getloadavg()[0]
+    n_steps = 300 if quick else 3000
+    t_env = _env_step_seconds(env, rng.integers(0, 5, n_steps), 2 if quick else 3)
+    n = 1000 if quick else 10_000
+    states, acts = _states(world, n, rng)
+    t_roll2, t_roll1, cpu_per_rollout = _rollout_seconds(env, states, acts)
+    t_plain = _plain_seconds(env, states, acts, n if quick else 2000)
     load_after = os.getloadavg()[0]
     env.close()
 

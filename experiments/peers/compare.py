@@ -129,6 +129,78 @@ def _mean(xs: list[float]) -> float:
     return float(np.mean(xs)) if xs else float("nan")
 
 
+def _case_table(case: Case, ours: dict, peers: dict, draws: int) -> tuple[list[list], dict, dict]:
+    """One case's rows (our learners, then the peer's configurations), our (fraction, CPU s)
+    per learner, and the peer's (fraction, CPU s, draws) per finished configuration."""
+    rows = []
+    stats = {}
+    for name in (e.key for e in registry.PEERS):
+        fr = [ours[s][name]["fraction"] for s in range(draws)]
+        cpu = [ours[s][name]["cpu_seconds"] for s in range(draws)]
+        wall = [ours[s][name]["seconds"] for s in range(draws)]
+        stats[name] = (_mean(fr), _mean(cpu))
+        rows.append([name, _mean(fr), float(np.min(fr)), _mean(cpu), _mean(wall), draws])
+    peer_stats = {}
+    for config, label in PEER_CONFIGS.items():
+        found = {s: r for s in range(draws) if (r := peers[case.name][s].get(config)) is not None}
+        if not found:
+            rows.append([label, "missing", "", "", "", 0])
+            continue
+        fr = [r["fraction"] for r in found.values()]
+        cpu = [r["cpu_seconds"] for r in found.values()]
+        peer_stats[config] = (_mean(fr), _mean(cpu), sorted(found))
+        rows.append([label, _mean(fr), float(np.min(fr)), _mean(cpu),
+                     _mean([r["seconds"] for r in found.values()]), len(found)])
+        frg = [r["fraction_greedy"] for r in found.values()]
+        rows.append([f"{label} (greedy on its learned reward; not its output)", _mean(frg), float(np.min(frg)),
+                     "", "", len(found)])
+    return rows, stats, peer_stats
+
+
+def _case_claims(case: Case, ours: dict, stats: dict, peer_stats: dict, probes: dict, draws: int
+                 ) -> tuple[list[list], list[str], list[str]]:
+    """One case's summary rows, the claims that hold and those that do not."""
+    summary_rows: list[list] = []
+    passes: list[str] = []
+    failures: list[str] = []
+    best = max(stats, key=lambda n: stats[n][0])
+    for config, (p_frac, p_cpu, seeds) in peer_stats.items():
+        # Paired: our best learner on exactly the draws the peer has results for.
+        b_frac = _mean([ours[s][best]["fraction"] for s in seeds])
+        b_cpu = _mean([ours[s][best]["cpu_seconds"] for s in seeds])
+        speed = p_cpu / b_cpu if b_cpu > 0 else float("inf")
+        summary_rows.append([case.name, PEER_CONFIGS[config], len(seeds), p_frac, p_cpu, best, b_frac, b_cpu,
+                             b_frac / p_frac, speed])
+        if b_frac > p_frac and speed >= 50:
+            passes.append(f"{case.name}, {config} ({len(seeds)} draws): {best} {b_frac:.4f} vs {p_frac:.4f} "
+                          f"of the expert, {speed:.0f}x less CPU time")
+        if not b_frac > p_frac:
+            failures.append(f"{case.name}: our best ({best}, {b_frac:.4f}) does not beat {config} ({p_frac:.4f})")
+        if not speed >= 50:
+            failures.append(f"{case.name}: our best ({best}) is only {speed:.1f}x faster than {config}")
+        if len(seeds) < draws:
+            failures.append(f"{case.name}: imitation ({config}) has {len(seeds)} of {draws} draws")
+    for config in [c for c in PEER_CONFIGS if c not in peer_stats]:
+        probe = probes[case.name].get(config)
+        if probe is None:
+            failures.append(f"{case.name}: imitation ({config}) results missing")
+            continue
+        projected = 1000 * probe["cpu_seconds_per_step"]
+        b_cpu = stats[best][1]
+        summary_rows.append([case.name, PEER_CONFIGS[config], 0, "not finished", f"{projected:.0f} (projected)",
+                             best, stats[best][0], b_cpu, "unknown", f"{projected / b_cpu:.0f} (projected)"])
+        failures.append(f"{case.name}: imitation ({config}) did not finish a run here, so its fraction is "
+                        f"unknown; its projected time is {projected:.0f} CPU s per run "
+                        f"({projected / b_cpu:.0f}x ours)")
+    for kind in ("soft policy", "greedy on learned reward"):
+        boot, plain = stats[f"bootstrapped_maxent_irl ({kind})"][0], stats[f"maxent_irl ({kind})"][0]
+        if boot > plain:
+            passes.append(f"{case.name}: bootstrapped_maxent_irl beats maxent_irl ({kind}): {boot:.4f} vs {plain:.4f}")
+        else:
+            failures.append(f"{case.name}: bootstrapped_maxent_irl ({kind}) {boot:.4f} <= maxent_irl {plain:.4f}")
+    return summary_rows, passes, failures
+
+
 def summarise(results: dict, peers: dict, probes: dict, draws: int) -> tuple[str, list[str]]:
     """The Markdown body and the list of failed claims."""
     lines: list[str] = []
@@ -137,66 +209,14 @@ def summarise(results: dict, peers: dict, probes: dict, draws: int) -> tuple[str
     summary_rows = []
     for case in CASES:
         ours = results[case.name]
-        rows = []
-        stats = {}
-        for name in (e.key for e in registry.PEERS):
-            fr = [ours[s][name]["fraction"] for s in range(draws)]
-            cpu = [ours[s][name]["cpu_seconds"] for s in range(draws)]
-            wall = [ours[s][name]["seconds"] for s in range(draws)]
-            stats[name] = (_mean(fr), _mean(cpu))
-            rows.append([name, _mean(fr), float(np.min(fr)), _mean(cpu), _mean(wall), draws])
-        peer_stats = {}
-        for config, label in PEER_CONFIGS.items():
-            found = {s: r for s in range(draws) if (r := peers[case.name][s].get(config)) is not None}
-            if not found:
-                rows.append([label, "missing", "", "", "", 0])
-                continue
-            fr = [r["fraction"] for r in found.values()]
-            cpu = [r["cpu_seconds"] for r in found.values()]
-            peer_stats[config] = (_mean(fr), _mean(cpu), sorted(found))
-            rows.append([label, _mean(fr), float(np.min(fr)), _mean(cpu),
-                         _mean([r["seconds"] for r in found.values()]), len(found)])
-            frg = [r["fraction_greedy"] for r in found.values()]
-            rows.append([f"{label} (greedy on its learned reward; not its output)", _mean(frg), float(np.min(frg)),
-                         "", "", len(found)])
+        rows, stats, peer_stats = _case_table(case, ours, peers, draws)
         lines += [f"### {case.size}x{case.size}, {case.regions} regions, demonstrations 10 x {case.horizon}", "",
                   markdown_table(["learner", "mean fraction of expert", "worst draw", "CPU s (mean)", "wall s (mean)",
                                   "draws"], rows), ""]
-        best = max(stats, key=lambda n: stats[n][0])
-        for config, (p_frac, p_cpu, seeds) in peer_stats.items():
-            # Paired: our best learner on exactly the draws the peer has results for.
-            b_frac = _mean([ours[s][best]["fraction"] for s in seeds])
-            b_cpu = _mean([ours[s][best]["cpu_seconds"] for s in seeds])
-            speed = p_cpu / b_cpu if b_cpu > 0 else float("inf")
-            summary_rows.append([case.name, PEER_CONFIGS[config], len(seeds), p_frac, p_cpu, best, b_frac, b_cpu,
-                                 b_frac / p_frac, speed])
-            if b_frac > p_frac and speed >= 50:
-                passes.append(f"{case.name}, {config} ({len(seeds)} draws): {best} {b_frac:.4f} vs {p_frac:.4f} "
-                              f"of the expert, {speed:.0f}x less CPU time")
-            if not b_frac > p_frac:
-                failures.append(f"{case.name}: our best ({best}, {b_frac:.4f}) does not beat {config} ({p_frac:.4f})")
-            if not speed >= 50:
-                failures.append(f"{case.name}: our best ({best}) is only {speed:.1f}x faster than {config}")
-            if len(seeds) < draws:
-                failures.append(f"{case.name}: imitation ({config}) has {len(seeds)} of {draws} draws")
-        for config in [c for c in PEER_CONFIGS if c not in peer_stats]:
-            probe = probes[case.name].get(config)
-            if probe is None:
-                failures.append(f"{case.name}: imitation ({config}) results missing")
-                continue
-            projected = 1000 * probe["cpu_seconds_per_step"]
-            b_cpu = stats[best][1]
-            summary_rows.append([case.name, PEER_CONFIGS[config], 0, "not finished", f"{projected:.0f} (projected)",
-                                 best, stats[best][0], b_cpu, "unknown", f"{projected / b_cpu:.0f} (projected)"])
-            failures.append(f"{case.name}: imitation ({config}) did not finish a run here, so its fraction is "
-                            f"unknown; its projected time is {projected:.0f} CPU s per run "
-                            f"({projected / b_cpu:.0f}x ours)")
-        for kind in ("soft policy", "greedy on learned reward"):
-            boot, plain = stats[f"bootstrapped_maxent_irl ({kind})"][0], stats[f"maxent_irl ({kind})"][0]
-            if boot > plain:
-                passes.append(f"{case.name}: bootstrapped_maxent_irl beats maxent_irl ({kind}): {boot:.4f} vs {plain:.4f}")
-            else:
-                failures.append(f"{case.name}: bootstrapped_maxent_irl ({kind}) {boot:.4f} <= maxent_irl {plain:.4f}")
+        case_rows, case_passes, case_failures = _case_claims(case, ours, stats, peer_stats, probes, draws)
+        summary_rows += case_rows
+        passes += case_passes
+        failures += case_failures
     total_peer = sum(r["cpu_seconds"] for by_seed in peers.values() for by_config in by_seed.values()
                      for r in by_config.values() if r)
     total_ours = sum(r["cpu_seconds"] for by_seed in results.values() for by_name in by_seed.values()
