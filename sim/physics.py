@@ -15,7 +15,7 @@ because MuJoCo keeps force limits in the model: each level is a model copy, and 
 batched rollouts pick the copy per rollout).  With normal grip (8 m/s^2) a one-level
 velocity change takes half a period; with little grip it does not complete, and the
 velocity ends nearer the old level.  Nothing here fixes discrete outcomes: whether a
-command "succeeds" is whatever the physics gives (issue 6 measures it).
+command "succeeds" is whatever the physics gives (``abstraction.estimate_model`` measures it).
 
 The draws come from a numpy Generator (the env's seeded ``np_random``, or a seeded
 generator for the batched rollouts): two uniforms per decision step, always both, so
@@ -91,7 +91,7 @@ class SlipModel:
 
 
 def physics_model(world: World) -> mujoco.MjModel:
-    """The world without what only the eye needs: the same dynamics, ~12% faster steps.
+    """The world without what only the eye needs: the same dynamics, fewer geoms per step.
 
     Drops the world body's visual geoms (ground, road tiles: no contacts, no mass) and
     the start/finish sites, which MuJoCo would otherwise place at every step.  The car,

@@ -1,4 +1,4 @@
-"""Batched one-decision-period rollouts for the model estimation (issue 6).
+"""Batched one-decision-period rollouts, the hot loop of the model estimation (``abstraction.estimate_model``).
 
 ``step_batch(source, states, actions, seed=...)`` simulates, from each of N start states
 (track units) and its action, one decision period and returns the next states, whether

@@ -1,4 +1,4 @@
-"""Benchmark of the policy generalisers (issue 3) beside the paper's Table 3.
+"""Benchmark of the policy generalisers beside the paper's Table 3.
 
 Times each generaliser alone on one reward draw per grid size (the first Table 1 row of the
 size, median of a few repetitions), one LPAL solve on the generalised counts, and the Eq. 24

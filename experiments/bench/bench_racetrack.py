@@ -1,4 +1,4 @@
-"""Learning time per run on the racetracks (Tables 5 and 6) against the issue's targets."""
+"""Learning time per run on the racetracks (Tables 5 and 6) against their speed targets."""
 
 from __future__ import annotations
 

@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 
 TITLE = "MuJoCo racetrack simulation (issue 5)"
-TARGET_ROLLOUTS = 20_000  # one-step rollouts per second, issue 5
-ESTIMATE_ROLLOUTS = 5900 * 5 * 20  # racetrack-1 model estimation in issue 6 (<= 60 s)
+TARGET_ROLLOUTS = 20_000  # one-step rollouts per second: the simulation's speed target
+ESTIMATE_ROLLOUTS = 5900 * 5 * 20  # rollouts of racetrack-1's model estimation (target: <= 60 s)
 
 
 def _states(world, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

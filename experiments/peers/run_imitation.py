@@ -11,7 +11,7 @@ one JSON with the learned policy's exact average reward per step and the seconds
 
 Configurations:
 - ``issue``: linear reward on the region features (``hid_sizes=()``), discount 0.99,
-  1000 Adam steps (lr 1e-2, imitation's default), the settings of issue 7.
+  1000 Adam steps (lr 1e-2, imitation's default): the settings the comparison specifies.
 - ``defaults``: imitation's defaults: MCEIRL's (discount 1.0, Adam lr 1e-2, linf_eps 1e-3,
   grad_l2_eps 1e-4, ``train()``'s 1000 iterations) and BasicRewardNet's (MLP (32, 32)) on
   the same observations (state only: MCEIRL's reward is a function of observations).
