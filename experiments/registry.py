@@ -200,6 +200,8 @@ def _methods() -> dict[str, Method]:
 
 
 METHODS = _methods()
+DEFAULT_METHOD = METHODS["bootstrapped-mmp"]  # ``apprentice race``'s learner
+COMPARED = METHODS["mmp"]  # raced beside it (``results.json`` key: its ``key``)
 ALIASES = {"monte-carlo-mmp": "mmp", "monte-carlo-lpal": "lpal", "boot-mmp": "bootstrapped-mmp",
            "boot-lpal": "bootstrapped-lpal"}
 
@@ -223,32 +225,36 @@ class Entry:
     key: str
     label: str
     options: Mapping[str, Any] = field(default_factory=dict)
+    paper_seconds: tuple[float, float] | None = None  # the paper's learning time (Tables 5-6: racetrack 1, 2)
 
     def learn(self, mdp: MDP, demos, context: Context, cache: dict | None = None) -> Learned:
         return self.method.learn(mdp, demos, context, self.options, cache)
 
 
-def _entry(name: str, key: str | None = None, label: str | None = None, **options) -> Entry:
+def _entry(name: str, key: str | None = None, label: str | None = None, *,
+           paper_seconds: tuple[float, float] | None = None, **options) -> Entry:
     m = METHODS[name]
-    return Entry(m, key or m.key, label or m.label, MappingProxyType(options))
+    return Entry(m, key or m.key, label or m.label, MappingProxyType(options), paper_seconds)
 
 
 _RT, _MJ = MMP_OPTIONS["racetrack"], MMP_OPTIONS["mujoco"]
 
 # Fig. 5 (racetracks): LPAL on generalised counts and the generalisers alone
 FIG5 = (
-    _entry("lpal+complete-policy", "lpal_complete", "LPAL with complete policy"),
-    _entry("lpal+soft-local-homomorphism", "lpal_homomorphism"),
-    _entry("lpal+knn", "lpal_knn"),
-    _entry("soft-local-homomorphism", "homomorphism"),
-    _entry("knn"),
+    _entry("lpal+complete-policy", "lpal_complete", "LPAL with complete policy", paper_seconds=(3.98, 2.3)),
+    _entry("lpal+soft-local-homomorphism", "lpal_homomorphism", paper_seconds=(163.2, 188.05)),
+    _entry("lpal+knn", "lpal_knn", paper_seconds=(4.09, 2.33)),
+    _entry("soft-local-homomorphism", "homomorphism", paper_seconds=(161.61, 183.45)),
+    _entry("knn", paper_seconds=(0.79, 1.21)),
 )
 # Fig. 7 (racetracks): Monte Carlo and analytically bootstrapped MMP and LPAL
 FIG7 = (
-    _entry("mmp", **_RT["mmp"]),
-    _entry("bootstrapped-mmp", label="analytically bootstrapped MMP", **_RT["bootstrapped-mmp"], initial=BOOTSTRAP_INITIAL),
-    _entry("lpal"),
-    _entry("bootstrapped-lpal", label="analytically bootstrapped LPAL", initial=BOOTSTRAP_INITIAL),
+    _entry("mmp", paper_seconds=(356.51, 306.27), **_RT["mmp"]),
+    _entry("bootstrapped-mmp", label="analytically bootstrapped MMP", paper_seconds=(694.73, 698.4),
+           **_RT["bootstrapped-mmp"], initial=BOOTSTRAP_INITIAL),
+    _entry("lpal", paper_seconds=(4.04, 2.47)),
+    _entry("bootstrapped-lpal", label="analytically bootstrapped LPAL", paper_seconds=(59.57, 62.81),
+           initial=BOOTSTRAP_INITIAL),
 )
 FIG7_DIAGNOSTIC = (
     _entry("bootstrapped-mmp", "bootstrapped_mmp_model_start", "bootstrapped MMP, alpha = the model's (diagnostic)",

@@ -49,6 +49,7 @@ def _run(args: list[str], env: dict) -> tuple[float, float, str]:
 
 
 def run(quick: bool = False) -> str:
+    from experiments.mujoco.summary import ROWS
     from experiments.output import markdown_table
 
     load_before = os.getloadavg()[0]
@@ -81,7 +82,7 @@ def run(quick: bool = False) -> str:
                   f"{res[slot]['finish_rate']:.2f}", f"{res[slot]['predicted_value']:.1f}",
                   f"{res[slot]['measured_value']:.1f} ± {res[slot]['measured_value_se']:.1f}",
                   f"{res[slot]['value_error']:+.1%}"]
-                 for slot in ("expert", "learned", "monte_carlo_mmp") if slot in res]
+                 for slot in ROWS if slot in res]
     s = model["success"]
     lines = [
         f"Default `apprentice race` ({'quick: tiny track' if quick else 'racetrack-1, 1 demonstration, bootstrapped MMP'}), "

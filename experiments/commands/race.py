@@ -17,7 +17,7 @@ def register(subparsers) -> None:
     p.add_argument("--demos", type=int, default=1, help="expert demonstrations recorded in MuJoCo (default 1)")
     p.add_argument("--demonstrations", type=Path, metavar="FILE",
                    help="use recorded demonstrations (.npz of `apprentice drive --demonstrations`) instead")
-    p.add_argument("--method", default="bootstrapped-mmp",
+    p.add_argument("--method", default=None,
                    help="learner (default bootstrapped-mmp); `--method list` prints the choices")
     p.add_argument("--episodes", type=int, default=100, help="seeded MuJoCo episodes per compared policy (default 100)")
     p.add_argument("--seed", type=int, default=0, help="race episode i is seeded seed + i (default 0)")
@@ -69,7 +69,8 @@ def _race(args: argparse.Namespace) -> int:
         return 0
     console = Console(width=None if sys.stdout.isatty() else 160)  # a log file: no wrapping
     cfg = RaceConfig(
-        track=args.track, demos=args.demos, demonstrations=args.demonstrations, method=args.method,
+        track=args.track, demos=args.demos, demonstrations=args.demonstrations,
+        method=args.method or RaceConfig.method,
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,

@@ -31,10 +31,11 @@ import sim
 from abstraction.diagnosis import on_policy_model
 from abstraction.evaluation import EpisodeFigures, greedy, measure_episodes, predict_episode
 from experiments.output import atomic_write_text, stamp
+from experiments import registry
 from experiments.registry import Context, method as find_method
 from learning.domains.racetrack import TRUE_WEIGHTS
 
-COMPARED = "monte_carlo_mmp"  # always raced beside the chosen method
+COMPARED = registry.COMPARED.key  # results.json key of the method always raced beside the chosen one
 DEMO_SEED = 1_000_000  # demonstration episodes are seeded apart from the race episodes
 
 
@@ -43,7 +44,7 @@ class RaceConfig:
     track: str = "racetrack-1"
     demos: int = 1
     demonstrations: Path | None = None
-    method: str = "bootstrapped-mmp"
+    method: str = registry.DEFAULT_METHOD.name
     episodes: int = 100
     seed: int = 0
     samples: int = 20
@@ -284,7 +285,7 @@ def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, st
     """Stage 4: the chosen method and, unless it is the same, Monte Carlo MMP beside it."""
     learners = [("learned", chosen)]
     if cfg.compare and chosen.key != COMPARED:
-        learners.append((COMPARED, find_method(COMPARED)))
+        learners.append((COMPARED, registry.COMPARED))
     runs = []
     with stages.stage("learn", len(learners)) as st:
         for slot, m in learners:

@@ -6,7 +6,9 @@ from typing import Any
 
 from rich.table import Table
 
-ROWS = ("expert", "learned", "monte_carlo_mmp")
+from experiments.registry import COMPARED
+
+ROWS = ("expert", "learned", COMPARED.key)  # the results.json slots, in table order
 
 
 def summary_table(results: dict[str, Any]) -> Table:

@@ -49,19 +49,6 @@ METRIC_LABELS = {
 
 FIGURES = {"fig5": registry.FIG5, "fig7": registry.FIG7, "fig7-diagnostic": registry.FIG7_DIAGNOSTIC}
 
-# The paper's learning times in seconds (Tables 5 and 6): method -> (racetrack 1, racetrack 2)
-PAPER_SECONDS = {
-    "lpal_complete": (3.98, 2.3),
-    "homomorphism": (161.61, 183.45),
-    "lpal_homomorphism": (163.2, 188.05),
-    "knn": (0.79, 1.21),
-    "lpal_knn": (4.09, 2.33),
-    "monte_carlo_mmp": (356.51, 306.27),
-    "bootstrapped_mmp": (694.73, 698.4),
-    "monte_carlo_lpal": (4.04, 2.47),
-    "bootstrapped_lpal": (59.57, 62.81),
-}
-
 _DOMAINS: dict[str, tuple[RacetrackDomain, np.ndarray]] = {}
 
 
@@ -119,8 +106,10 @@ def _run_group(args) -> list[dict]:
 
 
 def paper_seconds(method: str, track: str) -> float | None:
-    """The paper's learning time of ``method`` on ``track`` (Tables 5-6), None off the paper's tracks."""
-    return {"racetrack-1": PAPER_SECONDS[method][0], "racetrack-2": PAPER_SECONDS[method][1]}.get(track)
+    """The paper's learning time of the Fig. 5/7 method keyed ``method`` on ``track`` (Tables 5-6),
+    None off the paper's tracks."""
+    seconds = next(e.paper_seconds for e in (*registry.FIG5, *registry.FIG7) if e.key == method)
+    return {"racetrack-1": seconds[0], "racetrack-2": seconds[1]}.get(track)
 
 
 # The MMP options of Fig. 7 as the cache tags have always hashed them (results key -> options)
