@@ -8,8 +8,8 @@ accepts every :data:`METHODS` name.
 Each results file runs a fixed list of methods and spells them its own way (the keys and
 labels of the committed CSV/JSON files, the columns of the paper's tables): those lists are
 the :class:`Entry` tuples at the end of this module (:data:`FIG5`, :data:`FIG7`,
-:data:`TABLE1`, :data:`TABLE2`, :data:`MUJOCO_FIG7`, :data:`PEERS`, :data:`BENCH_GENERALISERS`). No other
-module spells a method.
+:data:`TABLE1`, :data:`TABLE2`, :data:`MUJOCO_FIG7`, :data:`PEERS`,
+:data:`BENCH_GENERALISERS`). No other module spells a method.
 
 Options
     The learners run with ``learning``'s defaults except where an entry's ``options`` say
