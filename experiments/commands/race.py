@@ -17,7 +17,7 @@ def register(subparsers) -> None:
     p.add_argument("--demos", type=int, default=1, help="expert demonstrations recorded in MuJoCo (default 1)")
     p.add_argument("--demonstrations", type=Path, metavar="FILE",
                    help="use recorded demonstrations (.npz of `apprentice drive --demonstrations`) instead")
-    p.add_argument("--method", default="bootstrapped-mmp",
+    p.add_argument("--method", default=None,
                    help="learner (default bootstrapped-mmp); `--method list` prints the choices")
     p.add_argument("--episodes", type=int, default=100, help="seeded MuJoCo episodes per compared policy (default 100)")
     p.add_argument("--seed", type=int, default=0, help="race episode i is seeded seed + i (default 0)")
@@ -59,9 +59,9 @@ def _command_line() -> str:
 def _race(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from experiments.race_job import RaceConfig, run_race
-    from experiments.race_methods import METHODS
-    from experiments.race_summary import summary_table
+    from experiments.mujoco.job import RaceConfig, run_race
+    from experiments.registry import METHODS
+    from experiments.mujoco.summary import summary_table
 
     if args.method == "list":
         for name, m in sorted(METHODS.items()):
@@ -69,7 +69,8 @@ def _race(args: argparse.Namespace) -> int:
         return 0
     console = Console(width=None if sys.stdout.isatty() else 160)  # a log file: no wrapping
     cfg = RaceConfig(
-        track=args.track, demos=args.demos, demonstrations=args.demonstrations, method=args.method,
+        track=args.track, demos=args.demos, demonstrations=args.demonstrations,
+        method=args.method or RaceConfig.method,
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
@@ -81,6 +82,6 @@ def _race(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from experiments.mujoco_figure import reproduce
+    from experiments.mujoco.figure import reproduce
 
     return reproduce(args)
