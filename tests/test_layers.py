@@ -35,12 +35,26 @@ def source_modules() -> dict[str, Path]:
     return {module_name(p): p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))}
 
 
-def imports_of(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+def _type_checking_nodes(tree: ast.AST) -> set[int]:
+    """Ids of the nodes under ``if TYPE_CHECKING:`` (imports for annotations only)."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+            out.update(id(n) for child in node.body for n in ast.walk(child))
+    return out
+
+
+def imports_of(name: str, path: Path, modules: dict[str, Path], runtime_only: bool = False) -> set[str]:
     """The modules ``path`` imports, absolute; ``from pkg import sub`` counts as ``pkg.sub``
-    when ``sub`` is a module of ours."""
+    when ``sub`` is a module of ours. ``runtime_only`` leaves out ``if TYPE_CHECKING:`` imports,
+    which never run and so cannot close an import cycle (they still count for the arrows)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    skip = _type_checking_nodes(tree) if runtime_only else set()
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             out.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -127,8 +141,16 @@ def module_graph() -> dict[str, set[str]]:
     for name, path in modules.items():
         if name in inits:
             continue
-        graph[name] = {m for m in imports_of(name, path, modules) if m in modules and m not in inits and m != name}
+        graph[name] = {m for m in imports_of(name, path, modules, runtime_only=True) if m in modules and m not in inits and m != name}
     return graph
+
+
+def test_type_checking_imports_close_no_cycle(tmp_path):
+    a = tmp_path / "a.py"
+    a.write_text("from typing import TYPE_CHECKING\nimport os\nif TYPE_CHECKING:\n    from .b import B\n")
+    mods = {"p.a": a, "p.b": tmp_path / "b.py"}
+    assert imports_of("p.a", a, mods) == {"typing", "os", "p.b"}
+    assert imports_of("p.a", a, mods, runtime_only=True) == {"typing", "os"}
 
 
 def test_cycle_finder_finds_a_cycle():
@@ -136,8 +158,6 @@ def test_cycle_finder_finds_a_cycle():
     assert cycles({"a": {"b"}, "b": set()}) == []
 
 
-# learning/ is branch learncore's; remove this mark when it moves SolverError out of lpal.py
-@pytest.mark.xfail(strict=True, reason="learning.lpal <-> learning.column_generation (SolverError)")
 def test_no_import_cycle_between_modules():
     found = cycles(module_graph())
     assert not found, "modules that import each other (directly or round a loop):\n" + "\n".join(
