@@ -13,7 +13,7 @@ import numpy as np
 import abstraction
 import learning
 import sim
-from experiments.race_job import DEMO_SEED
+from experiments.mujoco.job import DEMO_SEED
 from learning.domains.racetrack import TRUE_WEIGHTS
 from learning.lpal import bootstrapped_feature_bounds
 

@@ -12,8 +12,8 @@ from .planning import Plan, evaluate, feature_expectations, occupancy, plan, pol
 from .result import LearnerResult
 from .trust import AGREEMENT_THRESHOLD, Trust, TrustWarning
 from .sampling import monte_carlo_feature_expectations, sample_trajectories
-from .maxent import bootstrapped_maxent_irl, maxent_irl  # issue 7
-from . import generalize  # noqa: E402,F401  (issue 3: policy generalisers of section 6)
+from .maxent import bootstrapped_maxent_irl, maxent_irl
+from . import generalize  # noqa: E402,F401  (the policy generalisers of section 6)
 
 __all__ = [
     "MDP", "LearnerResult", "Plan", "SolverError", "average_reward", "bootstrapped_lpal",

@@ -24,8 +24,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import linprog
 
+from .errors import SolverError
 from .mdp import MDP
 from .planning import Plan, solve
+from .validate import integer, non_negative, real, vector
 
 
 class ColumnGenerationResult(NamedTuple):
@@ -61,8 +63,6 @@ def _master(Phi: np.ndarray, vE: np.ndarray) -> tuple[np.ndarray, float, np.ndar
         if res.status == 0:
             break
     else:
-        from .lpal import SolverError
-
         raise SolverError(f"LPAL master LP failed: HiGHS status {res.status} ({res.message})")
     w = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0)
     w = w / w.sum() if w.sum() > 0 else np.full(k, 1.0 / k)
@@ -81,8 +81,11 @@ def max_margin_columns(mdp: MDP, expert_features: np.ndarray, *, tol: float = 1e
     when k is large; when a smoothed price finds no improving column, the master's own
     prices are tried, and the loop stops when they find none either or the bounds meet.
     """
-    vE = np.asarray(expert_features, dtype=float)
     k = mdp.n_features
+    vE = vector("expert_features", expert_features, k)
+    tol, max_iter = non_negative("tol", tol), integer("max_iter", max_iter, minimum=1)
+    if not 0.0 <= real("smoothing", smoothing) < 1.0:
+        raise ValueError(f"smoothing must be in [0, 1), got {smoothing!r}")
     plans: list[Plan] = []
     Phi = np.zeros((0, k))
     # One column per feature (reward = f_i) makes the first master informative in every

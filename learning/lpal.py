@@ -10,15 +10,14 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from .column_generation import max_margin_columns
+from .errors import SolverError
+from .lpal_clarabel import max_margin_clarabel, spread_occupancy
 from .mdp import MDP, expert_fixed, with_initial
 from .planning import solve_many
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
 from .trust import assess, policy_agreement, warn_if_untrusted
-
-
-class SolverError(RuntimeError):
-    """An LP solver did not return an optimal solution; the message names its status."""
+from .validate import one_of, vector
 
 
 def flow_constraints(mdp: MDP) -> sp.csr_matrix:
@@ -26,11 +25,7 @@ def flow_constraints(mdp: MDP) -> sp.csr_matrix:
 
     Row s: sum_a mu(s, a) - gamma sum_{s', a} mu(s', a) T(s', a, s).
     """
-    if "flow" not in mdp._cache:
-        S, A = mdp.n_states, mdp.n_actions
-        agg = sp.csr_matrix((np.ones(S * A), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
-        mdp._cache["flow"] = (agg - mdp.gamma * mdp.T_transposed).tocsr()
-    return mdp._cache["flow"]
+    return mdp.flow
 
 
 def policy_from_occupancy(mu: np.ndarray) -> np.ndarray:
@@ -70,20 +65,13 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     when the optimum is not unique (the learners' ``select="spread"`` picks a unique one).
     """
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
-    vE = np.asarray(expert_features, dtype=float)
-    if vE.shape != (k,):
-        raise ValueError(f"expert_features must have shape ({k},), got {vE.shape}")
-    if not np.all(np.isfinite(vE)):
-        raise ValueError("expert_features contain NaN or infinite values")
-    if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    vE = vector("expert_features", expert_features, k)
+    one_of("solver", solver, SOLVERS)
     if solver == "columns" or (solver == "auto" and _prefer_columns(S, k)):
         res = max_margin_columns(mdp, vE)
         return res.mu, res.margin
     if solver == "highs-ipm":
         return _max_margin_lp(mdp, vE)
-    from .lpal_clarabel import max_margin_clarabel
-
     try:
         return max_margin_clarabel(mdp, vE)
     except SolverError:
@@ -187,8 +175,6 @@ def _max_margin_result(mdp: MDP, expert_features: np.ndarray, t0: float, solver:
         raise ValueError(f"select must be one of {SELECT}, got {select!r}")
     mu, margin = max_margin_occupancy(mdp, expert_features, solver=solver)
     if select == "spread":
-        from .lpal_clarabel import spread_occupancy
-
         mu = spread_occupancy(mdp, np.asarray(expert_features, dtype=float), margin)
     return LearnerResult(
         policy=policy_from_occupancy(mu),

@@ -19,7 +19,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from .lpal import SolverError, flow_constraints
+from .errors import SolverError
 from .mdp import MDP
 
 # Margin slack allowed on the optimal face, relative to the scale of the counts.
@@ -38,7 +38,7 @@ def _constraints(mdp: MDP, vE: np.ndarray, nu_floor: float | None):
     """Rows of A x + s = b, s in (zero cone for the flow, non-negative cone for the rest)."""
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
     n = S * A
-    flow = flow_constraints(mdp)
+    flow = mdp.flow
     FT = mdp.F.T.tocsr()
     if nu_floor is None:  # variables (mu, nu): nu <= F_i mu - vE_i
         A_eq = sp.hstack([flow, sp.csr_matrix((S, 1))])

@@ -43,6 +43,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from .errors import SolverError
 from .mdp import MDP, FixedRows
 from .planning import Plan, solve
 from .trust import q_agreement
@@ -147,8 +148,6 @@ def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: flo
     settings.verbose = False
     sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
     if str(sol.status) not in ("Solved", "AlmostSolved"):
-        from .lpal import SolverError
-
         raise SolverError(f"MMP cutting-plane QP failed: Clarabel status {sol.status}")
     return np.asarray(sol.x[:k]), np.asarray(sol.z[:m])
 

@@ -19,13 +19,16 @@ from typing import Callable
 import numpy as np
 
 from . import margin
+from .flow import feature_counts, state_action_occupancy
 from .mdp import MDP, empirical_policy, expert_fixed, with_initial
 from .planning import solve
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
 from .trust import assess, q_agreement, warn_if_untrusted
+from .validate import integer, non_negative, one_of, positive, real, vector
 
 OPTIMIZERS = ("dca", "subgradient")
+SCHEDULES = ("polyak", "sqrt", "harmonic", "constant")
 
 
 def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0) -> np.ndarray:
@@ -66,12 +69,8 @@ def _subgradient_descent(
     w0: np.ndarray | None,
 ) -> tuple[np.ndarray, list[float], int, dict]:
     """The subgradient loop of Eq. 10, keeping the best iterate seen (the loss is not monotone)."""
-    if q not in (1, 2):
-        raise ValueError(f"q must be 1 or 2, got {q}")
-    if lam < 0 or step <= 0 or iterations < 1:
-        raise ValueError("need lam >= 0, step > 0 and iterations >= 1")
     k = mdp.n_features
-    w = np.zeros(k) if w0 is None else np.asarray(w0, dtype=float).copy()
+    w = np.zeros(k) if w0 is None else vector("w0", w0, k)
     l_flat = l.reshape(-1)
     aug_plan, aug_mu = None, None  # warm starts: previous plan and its state occupancy
     exp_state = None
@@ -82,7 +81,7 @@ def _subgradient_descent(
         aug = solve(mdp, mdp.F @ w + l_flat, init=aug_plan)
         aug_mu = aug.state_occupancy(mdp, aug_mu)
         aug_plan = aug
-        v_plus = np.asarray(mdp.F.T @ (aug_mu[:, None] * aug.policy).reshape(-1)).ravel()
+        v_plus = feature_counts(mdp, state_action_occupancy(aug_mu, aug.policy))
         value_E, v_E, exp_state = expert_term(w, exp_state)
         plans += 2
         gap = aug.value - value_E
@@ -109,10 +108,20 @@ def _subgradient_descent(
     return best_w, history, t, {"best_loss": best_loss, "plans": plans}
 
 
+def _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost) -> tuple[int, float, float, int, float, float]:
+    """The MMP options, validated by name: (q, lam, step, iterations, tol, unvisited_cost)."""
+    if isinstance(q, bool) or q not in (1, 2):
+        raise ValueError(f"q must be 1 or 2, got {q!r}")
+    one_of("schedule", schedule, SCHEDULES)
+    return (int(q), non_negative("lam", lam), positive("step", step), integer("iterations", iterations, minimum=1),
+            non_negative("tol", tol), real("unvisited_cost", unvisited_cost))
+
+
 def _learn(
     mdp: MDP, demos, expert_term_factory, *, q, lam, step, schedule, iterations, normalize, tol, w0, unvisited_cost, name
 ) -> LearnerResult:
     t0 = time.perf_counter()
+    q, lam, step, iterations, tol, unvisited_cost = _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost)
     l = deviation_cost(mdp, demos, unvisited=unvisited_cost)
     expert_term = expert_term_factory()
     w, history, its, info = _subgradient_descent(
@@ -178,7 +187,7 @@ def mmp(
     """
     trajs = mdp.check_demonstrations(demos)
     v_hat = monte_carlo_feature_expectations(mdp, trajs)
-    _check_optimizer(optimizer)
+    _check_optimizer(mdp, optimizer, rho, q, lam, step, schedule, iterations, tol, unvisited_cost, w0)
     if optimizer == "dca":
         # Eq. 13 stops at the demonstrations' horizon, so its mass is below the occupancy's
         # 1 / (1 - gamma); unscaled, every direction that lowers all counts "beats" the expert.
@@ -219,7 +228,7 @@ def bootstrapped_mmp(
     mdp = with_initial(mdp, demos, initial)
     trajs = mdp.check_demonstrations(demos)
     fixed = expert_fixed(mdp, trajs)
-    _check_optimizer(optimizer)
+    _check_optimizer(mdp, optimizer, rho, q, lam, step, schedule, iterations, tol, unvisited_cost, w0)
     if optimizer == "dca":
         from .maxent import expert_counts_from_demonstrations
 
@@ -232,7 +241,7 @@ def bootstrapped_mmp(
             prev, prev_mu = state if state is not None else (None, None)
             best = solve(mdp, w, fixed=fixed, init=prev)
             mu = best.state_occupancy(mdp, prev_mu)
-            v = np.asarray(mdp.F.T @ (mu[:, None] * best.policy).reshape(-1)).ravel()
+            v = feature_counts(mdp, state_action_occupancy(mu, best.policy))
             return best.value, v, (best, mu)
         return expert_term
 
@@ -240,6 +249,12 @@ def bootstrapped_mmp(
                   normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="bootstrapped_mmp")
 
 
-def _check_optimizer(optimizer: str) -> None:
-    if optimizer not in OPTIMIZERS:
-        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
+def _check_optimizer(mdp: MDP, optimizer: str, rho, q, lam, step, schedule, iterations, tol, unvisited_cost,
+                     w0) -> None:
+    """Every option is checked by name, including those the chosen optimizer does not use."""
+    one_of("optimizer", optimizer, OPTIMIZERS)
+    if rho is not None:
+        positive("rho", rho)
+    _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost)
+    if w0 is not None:
+        vector("w0", w0, mdp.n_features)

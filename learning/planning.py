@@ -11,7 +11,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .flow import bellman_matrix, feature_counts, policy_rows, policy_transitions, state_action_occupancy
 from .mdp import MDP, fixed_rows
+from .validate import integer
 
 # Improvement threshold of policy iteration, relative to the value scale: an action only
 # replaces the current one if it is better by more than this, so ties never cycle.
@@ -39,16 +41,16 @@ class Plan(NamedTuple):
 
     def occupancy(self, mdp: MDP, x0: np.ndarray | None = None) -> np.ndarray:
         """mu (S, A) of this plan's policy (Eq. 5), from the stored solver."""
-        return self.state_occupancy(mdp, x0)[:, None] * self.policy
+        return state_action_occupancy(self.state_occupancy(mdp, x0), self.policy)
 
     def feature_expectations(self, mdp: MDP, x0: np.ndarray | None = None) -> np.ndarray:
         """v (k,) = F mu (Eq. 6) of this plan's policy."""
-        return np.asarray(mdp.F.T @ self.occupancy(mdp, x0).reshape(-1)).ravel()
+        return feature_counts(mdp, self.occupancy(mdp, x0))
 
 
 def transition_under(mdp: MDP, policy: np.ndarray) -> sp.csr_matrix:
     """P_pi (S, S): P_pi[s, s'] = sum_a pi(s, a) T(s, a, s')."""
-    return (mdp.policy_matrix(policy) @ mdp.T).tocsr()
+    return policy_transitions(mdp, policy)
 
 
 def _check_finite(x: np.ndarray) -> np.ndarray:
@@ -57,23 +59,19 @@ def _check_finite(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def _solve(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
-    return _check_finite(np.asarray(spla.spsolve(A.tocsc(), b), dtype=float))
-
-
 # I - gamma P_pi is strictly diagonally dominant, so LU needs no pivoting; a symmetric
 # minimum-degree ordering keeps the fill-in of grid-like transition graphs low.
 _LU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 # For the block-diagonal systems of solve_many the minimum-degree ordering of the whole
-# matrix costs more than it saves (measured); COLAMD orders the blocks faster.
+# matrix costs more than it saves; COLAMD orders the blocks faster.
 _BLOCK_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0)
 
 
 # A warm-started Krylov solve must reach this relative residual to stand in for the LU.
 _KRYLOV_RTOL = 1e-13
 _KRYLOV_MAXITER = 100
-# Below this many states SuperLU is faster than even a warm-started Krylov solve (measured:
-# gridworlds of 256-2304 states lose, the 5100/5900-state racetracks and 128x128 gain).
+# Below this many states SuperLU is faster than even a warm-started Krylov solve (gridworlds of
+# 256-2304 states are faster with the LU; the 5100/5900-state racetracks and 128x128 with Krylov).
 _KRYLOV_MIN_STATES = 4000
 
 
@@ -84,8 +82,8 @@ class BellmanFactor:
     M^T x = alpha (the flow equations of Eq. 5). With a warm start ``x0`` (the previous
     policy's solution inside a policy iteration or a subgradient loop) a BiCGSTAB solve to
     a relative residual of 1e-13 is tried first: successive policies differ in few states,
-    so it converges in a few sparse products, where SuperLU's symbolic analysis of a
-    5900-state racetrack costs ~10 ms per policy. If it does not get there within
+    so it converges in a few sparse products, cheaper on large models than SuperLU's
+    factorisation of every new policy. If it does not get there within
     ``_KRYLOV_MAXITER`` iterations, or the system is small, the sparse LU (built once,
     lazily) answers.
     """
@@ -123,14 +121,12 @@ class BellmanFactor:
 
 def bellman_rows(mdp: MDP) -> sp.csr_matrix:
     """(S*A, S) CSR whose row s*A + a is e_s - gamma T(s, a, .): the rows of I - gamma P_pi."""
-    if "bellman_rows" not in mdp._cache:
-        S, A = mdp.n_states, mdp.n_actions
-        E = sp.csr_matrix((np.ones(S * A), (np.arange(S * A), np.repeat(np.arange(S), A))), shape=(S * A, S))
-        B = (E - mdp.gamma * mdp.T).tocsr()
-        B.sum_duplicates()
-        B.sort_indices()
-        mdp._cache["bellman_rows"] = B
-    return mdp._cache["bellman_rows"]
+    return mdp.bellman_rows
+
+
+def policy_factor(mdp: MDP, policy: np.ndarray) -> BellmanFactor:
+    """The solver of I - gamma P_pi for a checked policy (S, A): values and Eq. 5."""
+    return BellmanFactor(bellman_matrix(mdp, policy))
 
 
 def evaluate(mdp: MDP, policy: np.ndarray, reward) -> np.ndarray:
@@ -138,8 +134,7 @@ def evaluate(mdp: MDP, policy: np.ndarray, reward) -> np.ndarray:
     pi = mdp.check_policy(policy)
     r = mdp.reward_vector(reward).reshape(mdp.n_states, mdp.n_actions)
     r_pi = (pi * r).sum(axis=1)
-    M = sp.identity(mdp.n_states, format="csr") - mdp.gamma * transition_under(mdp, pi)
-    return _solve(M, r_pi)
+    return policy_factor(mdp, pi).values(r_pi)
 
 
 def occupancy(mdp: MDP, policy: np.ndarray) -> np.ndarray:
@@ -148,15 +143,12 @@ def occupancy(mdp: MDP, policy: np.ndarray) -> np.ndarray:
     mu(s) solves mu = alpha + gamma P_pi^T mu; mu(s, a) = mu(s) pi(s, a). Sums to 1/(1-gamma).
     """
     pi = mdp.check_policy(policy)
-    M = sp.identity(mdp.n_states, format="csr") - mdp.gamma * transition_under(mdp, pi).T
-    mu_s = _solve(M, mdp.initial)
-    mu_s = np.maximum(mu_s, 0.0)  # round-off only: the exact solution is non-negative
-    return mu_s[:, None] * pi
+    return state_action_occupancy(policy_factor(mdp, pi).occupancy(mdp.initial), pi)
 
 
 def feature_expectations(mdp: MDP, policy: np.ndarray) -> np.ndarray:
     """v_pi (k,) = F mu_pi (Eq. 6)."""
-    return np.asarray(mdp.F.T @ occupancy(mdp, policy).reshape(-1)).ravel()
+    return feature_counts(mdp, occupancy(mdp, policy))
 
 
 def policy_value(mdp: MDP, policy: np.ndarray, reward) -> float:
@@ -186,6 +178,7 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
     previous Plan (its actions and values warm-start the iteration), actions (S,) or a
     policy (S, A).
     """
+    max_iter = integer("max_iter", max_iter, minimum=1)
     S, A = mdp.n_states, mdp.n_actions
     r = mdp.reward_vector(reward)
     V = init.V if isinstance(init, Plan) else None
@@ -199,10 +192,10 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
         actions[f_states] = np.argmax(f_rows, axis=1)
     mix_states, mix_rows = f_states[stochastic], f_rows[stochastic]
     R = r.reshape(S, A)
-    B = bellman_rows(mdp)
+    B = mdp.bellman_rows
     arange = np.arange(S)
     if mix_states.size:
-        B_mix = (mdp.policy_matrix(_embed_rows(S, A, mix_states, mix_rows)) @ B).tocsr()[mix_states]
+        B_mix = (policy_rows(mix_rows, mix_states, S) @ B).tocsr()
         r_mix = (mix_rows * R[mix_states]).sum(axis=1)
     for it in range(1, max_iter + 1):
         rows = arange * A + actions
@@ -226,13 +219,6 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
             return Plan(pi, actions, V, Q, float(mdp.initial @ V), it, lu)
         actions = np.where(improve, best, actions)
     raise RuntimeError(f"policy iteration did not converge in {max_iter} iterations")
-
-
-def _embed_rows(S: int, A: int, states: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    pi = np.zeros((S, A))
-    pi[:, 0] = 1.0
-    pi[states] = rows
-    return pi
 
 
 def _replace_rows(P: sp.csr_matrix, states: np.ndarray, rows: sp.csr_matrix) -> sp.csr_matrix:
@@ -264,6 +250,8 @@ def solve_many(
     iteration close to the optimum before the first exact solve; the result is exact
     regardless. Returns ``(actions (k, S), V (k, S))``; fixed states follow ``fixed``.
     """
+    warm_sweeps = integer("warm_sweeps", warm_sweeps, minimum=0)
+    max_iter = integer("max_iter", max_iter, minimum=1)
     S, A = mdp.n_states, mdp.n_actions
     R = np.asarray(rewards, dtype=float).reshape(S * A, -1)
     k = R.shape[1]
@@ -284,11 +272,7 @@ def solve_many(
         actions[:, f_states] = np.argmax(f_rows, axis=1)
     # Rows of P_pi and r_pi for fixed states do not change between sweeps.
     if f_states.size:
-        Pi_fixed = sp.csr_matrix(
-            (f_rows.reshape(-1), (np.repeat(np.arange(f_states.size), A), (f_states[:, None] * A + np.arange(A)).reshape(-1))),
-            shape=(f_states.size, S * A),
-        )
-        P_fixed = (Pi_fixed @ mdp.T).tocsr()
+        P_fixed = (policy_rows(f_rows, f_states, S) @ mdp.T).tocsr()
         r_fixed = np.einsum("na,nak->kn", f_rows, R.reshape(S, A, k)[f_states])  # (k, n)
     V = np.zeros((k, S))
     active = np.arange(k)

@@ -16,7 +16,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
+from ..flow import flow_rows, state_indicator
 from ..mdp import MDP, empirical_policy
+from ..validate import integer, one_of
 from .knn import _check_coordinates
 
 # Occupancy below this (relative to the total 1/(1-gamma)) counts as mu(s) = 0 in Eq. 12.
@@ -45,8 +47,8 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, sol
     The policy is Eq. 12 of the LP's occupancy (uniform where mu(s) = 0), and exactly the
     empirical pi^E on S^E. ``solver`` is "clarabel" (interior point, the default; it
     returns a point inside the optimal face, and falls back to HiGHS if it does not reach
-    its tolerances) or "highs" (dual simplex: an optimal vertex, 4-15x slower from 24x24
-    up). Both reach the same optimal misfit, but where the optimum is not unique they
+    its tolerances) or "highs" (dual simplex: an optimal vertex, several times slower on
+    large grids). Both reach the same optimal misfit, but where the optimum is not unique they
     return different optimal occupancies, hence different policies. Raises ValueError on
     bad input and RuntimeError naming the solvers' status if the LP fails.
     """
@@ -64,10 +66,8 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, sol
 def regression_occupancy(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2,
                          solver: str = "clarabel") -> tuple[np.ndarray, np.ndarray]:
     """The section 7.2 LP's optimum: (mu (S, A), polynomial coefficients alpha (p,))."""
-    if int(degree) != degree or degree < 0:
-        raise ValueError(f"degree must be an integer >= 0, got {degree!r}")
-    if solver not in _SOLVERS:
-        raise ValueError(f"solver must be one of {sorted(_SOLVERS)}, got {solver!r}")
+    degree = integer("degree", degree, minimum=0)
+    one_of("solver", solver, sorted(_SOLVERS))
     coords = _check_coordinates(coordinates, mdp.n_states)
     lp = _regression_lp(mdp, demos, polynomial_features(coords, int(degree)))
     x, theta = _SOLVERS[solver](lp)
@@ -103,8 +103,8 @@ def _regression_lp(mdp: MDP, demos, phi: np.ndarray) -> _RegressionLP:
     n = n_free + visited.size
     columns = sp.csr_matrix((weight[used], (pairs[used], column[used])), shape=(S * A, n))
     state_of = np.concatenate([np.repeat(free, A), visited])
-    states = sp.csr_matrix((np.ones(n), (state_of, np.arange(n))), shape=(S, n))
-    flow = (states - mdp.gamma * (mdp.T_transposed @ columns)).tocsr()
+    states = state_indicator(state_of, S)
+    flow = flow_rows(mdp, states, columns)
     return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float), columns)
 
 
@@ -132,7 +132,7 @@ def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     # Clarabel's "auto" picks the multithreaded faer factorisation from a few thousand states,
-    # which is 4x slower than QDLDL on the racetrack's KKT systems and no faster on grids.
+    # which is slower than QDLDL on the racetrack's KKT systems and no faster on grids.
     settings.direct_solve_method = "qdldl"
     solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
                                       [clarabel.ZeroConeT(2 * S), clarabel.NonnegativeConeT(signed.size)], settings).solve()

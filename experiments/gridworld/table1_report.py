@@ -1,4 +1,4 @@
-"""Tables 1 and 3 of the paper from the per-run records of ``experiments.table1_run``.
+"""Tables 1 and 3 of the paper from the per-run records of ``experiments.gridworld.table1_run``.
 
 Writes results/table1.md (average rewards, ours beside the paper's, the paper's claims
 checked row by row and why ours differ), results/table1.csv (every run and method) and
@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments import gridworld_records
+from experiments.gridworld import records as gridworld_records
+from experiments import registry
 from experiments.output import atomic_write_text, markdown_table, stamp
-from experiments.table1_run import METHODS, Record
+from experiments.gridworld.table1_run import METHODS, Record
 
 # Table 1 of the paper (average reward per step), columns in METHODS order.
 PAPER_TABLE1 = {
@@ -47,11 +48,7 @@ PAPER_TABLE3 = {
     (48, 256): (9.45, 590.41, 13.06, 58.89, 12.37, 13.7, 12.39),
     (48, 2304): (89.3, 671.9, 93.36, 183.47, 92.08, 93.62, 91.82),
 }
-SHORT = {
-    "expert": "expert", "complete policy": "complete", "soft local homomorphism": "soft hom.",
-    "Monte Carlo": "MC", "maximum entropy": "max. ent.", "Euclidean k-NN": "Eucl. k-NN",
-    "regression": "regression", "Manhattan k-NN": "Manh. k-NN",
-}
+SHORT = registry.TABLE1_SHORT
 FIELDS = list(Record.__dataclass_fields__)
 
 
