@@ -126,3 +126,12 @@ def test_clarabel_full_lp_reaches_the_column_generation_margin():
     _, nu_c = max_margin_occupancy(d.mdp, vE, solver="clarabel")
     _, nu_g = max_margin_occupancy(d.mdp, vE, solver="columns")
     assert nu_c == pytest.approx(nu_g, rel=1e-6, abs=1e-7)
+
+
+def test_race_check_flags_a_table_that_does_not_finish():
+    from experiments.mujoco.job import race_check
+
+    expert = {"finish_rate": 1.0, "reward_per_step": 12.2}
+    assert race_check({"finish_rate": 1.0, "reward_per_step": 12.0}, expert) == []
+    reasons = race_check({"finish_rate": 0.0, "reward_per_step": 0.27}, expert)
+    assert len(reasons) == 2 and "finishes 0%" in reasons[0] and "0.27" in reasons[1]
