@@ -159,12 +159,13 @@ DIFFERENCES = """\
   the demonstrated actions win by the margin l, and the exact policy iteration with the
   demonstrated states fixed (G_piE) gives a consistent subgradient; we see no collapse, and
   we do not know what in the paper's solver produced it.
-- **Monte Carlo MMP** is not exactly 0 on every row (0.04-0.57 of the expert against the
-  paper's 0-0.1): Eq. 13's counts (discounted from t = 1, finite horizon 50) are compared
-  with infinite-horizon occupancies, as the paper warns (section 3.4); on some draws the
-  resulting weights still point at a rewarding region near the start. It stays far below
-  the bootstrapped variant on every row, as in the paper; it is closest on 16x16/256 and
-  24x24/576, where small regions near (0, 0) are covered by the demonstrations.
+- **Monte Carlo MMP** does not fail here (0.97-1.00 of the expert against the paper's
+  0-0.1): not reproduced, by design. Eq. 13's counts (discounted from t = 1, finite horizon
+  50) sum to about 39.5 while every occupancy sums to 100 (section 3.4); learning.mmp's
+  default rescales them to the occupancy's mass (``expert_scale="occupancy"``) before the
+  loss of Eq. 8 compares them. With Eq. 13 as written and the paper's subgradient
+  (``optimizer="subgradient"``) it stayed at 0.04-0.57 of the expert in the previous run
+  of this table, far below the bootstrapped variant as in the paper.
 - **Monte Carlo LPAL** earns 0.34-0.56 of the expert where the paper reports 0.03-0.08.
   With only 10 x 50 steps, Eq. 13's counts sum to about 39.5 while every occupancy sums
   to 100, so the LP of Eq. 11 can beat v_hat on every region the expert visited and its
@@ -173,13 +174,18 @@ DIFFERENCES = """\
   It remains far below bootstrapped MMP and the k-NN generaliser, which is the paper's point.
 - **Bootstrapped LPAL** lies between Monte Carlo LPAL and the expert, as in the paper
   (it maximises each feature's best expert-consistent value, good or bad regions alike).
-- **Times** are orders of magnitude below the paper's (Table 4): exact policy iteration
-  with sparse LU solves, warm-started between subgradient steps, instead of the paper's
-  LP solves of the planning problems; the k planning problems of bootstrapped LPAL are
-  solved in one batched policy iteration.
-- **Subgradient settings** (not given in the paper): q = 1, lambda = 0, normalised
-  subgradient, step 10/sqrt(t), 50 iterations, deviation cost l = 1 - pi_E on the
-  demonstrated states and 0 elsewhere; the best iterate's optimal policy is returned.
+- **Times** of the LPAL columns are orders of magnitude below the paper's (Table 4):
+  exact policy iteration with sparse LU solves instead of the paper's LP solves of the
+  planning problems; the k planning problems of bootstrapped LPAL are solved in one batched
+  policy iteration. The MMP columns are those of learning's default optimiser, which follows
+  a path of seven regularisers with cutting planes (1-66 s here, on a shared machine); the
+  paper's subgradient (``optimizer="subgradient"``) took 0.02-0.6 s per run on these rows.
+- **MMP settings**: learning's defaults (``learning.margin``: the regularised loss of Eqs.
+  8 / 17 by cutting planes and DCA, features scaled by the largest per-step frequency a
+  policy reaches, rho chosen by agreement with the demonstrated actions, deviation cost
+  l = 1 - pi_E on the demonstrated states and 0 elsewhere). The design checks that looked at
+  the true reward are listed in ``experiments/mmp_design_checks.py`` (gridworld draws with
+  demonstration seeds 1000+, not this table's 10000+).
 """
 
 
