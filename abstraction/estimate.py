@@ -37,6 +37,7 @@ speed beside the paper's 0.9 and 0.5. Results are cached (:mod:`abstraction.cach
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from dataclasses import dataclass, field
@@ -47,6 +48,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from learning import MDP
+from learning.resources import require_fits
 from learning.domains.racetrack import (
     ACTION_AXIS, ACTION_DELTA, FINISH, N_ACTIONS, N_VELOCITIES, OFF_ROAD, TRUE_WEIGHTS, RacetrackDomain,
     RacetrackDynamics, build_racetrack_mdp, racetrack_outcomes, start_distribution,
@@ -55,6 +57,7 @@ from sim import step_batch
 from sim.actions import velocity_levels
 
 from . import cache as model_cache
+from .cost import estimation_cost
 from .discretizer import VELOCITY_SPREAD, Discretizer
 
 CHUNK = 32_768  # rollouts per step_batch call (progress granularity; memory stays small)
@@ -240,6 +243,7 @@ def estimate_model(
     holdout_samples: int = 50,
     cache_dir: str | Path | None = "default",
     progress: Progress | None = None,
+    check_size: bool = True,
 ) -> tuple[MDP, ModelReport]:
     """Estimate the discrete MDP of ``env`` (a ``sim.RacetrackEnv``, wrapped or not).
 
@@ -251,6 +255,9 @@ def estimate_model(
     or ``runs/cache``), a directory, or None (no cache). ``progress(done, total)`` is
     called as rollouts complete. Returns ``(mdp, report)``; ``report.domain`` is the
     ``RacetrackDomain`` of the estimated model (for ``learning.domains.racetrack_metrics``).
+    A corrupt cache file is moved aside and recomputed; a second process asking for a
+    model being estimated waits for it. With ``check_size`` (the default) an estimate that
+    would not fit in free memory raises ``learning.resources.ResourceLimitError`` first.
     """
     if samples < 1:
         raise ValueError(f"samples must be >= 1, got {samples}")
@@ -269,15 +276,28 @@ def estimate_model(
     key = {"physics": _physics_settings(base), "sampler": disc.settings(), "samples": int(samples), "seed": int(seed),
            "prior_weight": float(prior_weight), "holdout_pairs": int(holdout_pairs),
            "holdout_samples": int(holdout_samples)}
-    path = None
-    if cache_dir is not None:
-        directory = model_cache.default_cache_dir() if cache_dir == "default" else Path(cache_dir)
-        path = model_cache.cache_path(directory, base.track.name, key)
-        loaded = model_cache.load_npz(path)
-        if loaded is not None:
-            report = _report_from_cache(loaded, key, path)
-            return _finish(disc, report, model_cache.unpack_csr(loaded[0], "P"), gamma, start)
+    if cache_dir is None:
+        return _estimate(base, disc, key, None, samples, seed, jobs, gamma, start, prior_weight, holdout_pairs,
+                         holdout_samples, progress, check_size)
+    directory = model_cache.check_cache_dir(model_cache.default_cache_dir() if cache_dir == "default" else cache_dir)
+    path = model_cache.cache_path(directory, base.track.name, key)
+    cached = _load_cached(path, key, S, A)
+    if cached is not None:
+        return _finish(disc, *cached, gamma, start)
+    with model_cache.claim(path) as waited:
+        cached = _load_cached(path, key, S, A) if waited else None  # the other process's estimate
+        if cached is not None:
+            return _finish(disc, *cached, gamma, start)
+        return _estimate(base, disc, key, path, samples, seed, jobs, gamma, start, prior_weight, holdout_pairs,
+                         holdout_samples, progress, check_size)
 
+
+def _estimate(base, disc: Discretizer, key: dict, path: Path | None, samples: int, seed: int, jobs: int | None,
+              gamma: float, start: str, prior_weight: float, holdout_pairs: int, holdout_samples: int,
+              progress: Progress | None, check_size: bool) -> tuple[MDP, ModelReport]:
+    S, A = disc.n_states, N_ACTIONS
+    if check_size:
+        require_fits(estimation_cost(base.track, samples, holdout_pairs, holdout_samples, jobs), "check_size=False")
     t0, c0 = time.perf_counter(), time.process_time()
     rng = np.random.default_rng(seed)
     finish_cell = disc.states.is_finish_cell[np.arange(S * A) // (A * N_VELOCITIES)]  # row = s A + a
@@ -325,6 +345,34 @@ def estimate_model(
                 "cpu_seconds": report.cpu_seconds, "n_rollouts": report.n_rollouts}
         model_cache.save_npz(path, arrays, meta)
     return _finish(disc, report, P, gamma, start)
+
+
+def _load_cached(path: Path, key: dict, n_states: int, n_actions: int) -> tuple[ModelReport, sp.csr_matrix] | None:
+    """The cached report and outcome matrix at ``path``, or None (missing, another version,
+    or corrupt: moved aside with a notice)."""
+    loaded = model_cache.load_npz(path)
+    if loaded is None:
+        return None
+    SA, cols = n_states * n_actions, 2 * n_states + 1
+    try:
+        arrays, meta = loaded
+        model_cache.check_csr(arrays, "P", (SA, cols), stochastic=True)
+        model_cache.check_csr(arrays, "counts", (SA, cols))
+        for name, shape in (("pair_samples", (SA,)), ("analytic_tv", (SA,))):
+            if name not in arrays or arrays[name].shape != shape:
+                raise model_cache.CorruptCache(f"{name} is missing or not of shape {shape}")
+        report = _report_from_cache(loaded, key, path)
+        if meta.get("key") not in (None, json.loads(json.dumps(key, default=str))):
+            raise model_cache.CorruptCache("its settings do not match its key")
+        if report.holdout_rows.size and (report.holdout_rows.min() < 0 or report.holdout_rows.max() >= SA):
+            raise model_cache.CorruptCache("holdout_rows out of range")
+    except model_cache.CorruptCache as exc:
+        model_cache.quarantine(path, str(exc))
+        return None
+    except (KeyError, TypeError, ValueError) as exc:
+        model_cache.quarantine(path, f"incomplete: {type(exc).__name__} {exc}")
+        return None
+    return report, model_cache.unpack_csr(arrays, "P")
 
 
 def _report_from_cache(loaded, key: dict, path: Path) -> ModelReport:

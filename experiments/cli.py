@@ -4,6 +4,9 @@ Each module in ``experiments/commands`` adds its sub-commands through a
 ``register(subparsers)`` function; this file only discovers and dispatches them.
 The ``reproduce`` command is shared: modules add their targets with
 ``register_reproduce(reproduce_subparsers)``.
+
+Errors reach the user as one ``error:`` line and exit status 2 (``--debug`` adds the
+traceback); SIGTERM unwinds like Ctrl-C, so no temporary file is left behind.
 """
 
 from __future__ import annotations
@@ -11,7 +14,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
+import signal
 import sys
+import traceback
 
 from experiments import commands
 
@@ -21,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="apprentice",
         description="Apprenticeship learning with few examples: learners, paper reproductions, MuJoCo racetrack.",
     )
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     reproduce = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
     reproduce_sub = reproduce.add_subparsers(dest="target", metavar="TARGET", required=True)
@@ -33,17 +39,57 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so every cleanup path (temporary files) runs."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
+
+
+def _expected_errors() -> tuple[type[BaseException], ...]:
+    """Bad input, the file system, memory, and the learners' solver failure (if loaded: the
+    CLI does not import the learners just to name their error)."""
+    errors: list[type[BaseException]] = [ValueError, OSError, MemoryError]
+    lpal = sys.modules.get("learning.lpal")
+    if lpal is not None:
+        errors.append(lpal.SolverError)
+    return tuple(errors)
+
+
+def _message(exc: BaseException) -> str:
+    """One line for the user: the error text, or for an OSError the path and the reason."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
+        return f"{where}: {exc.strerror}" if where else exc.strerror
+    if isinstance(exc, MemoryError):
+        return f"out of memory ({exc or 'an allocation failed'}); try a smaller run"
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv  # accepted anywhere on the line, before or after the command
+    argv = [a for a in argv if a != "--debug"]
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return int(args.func(args) or 0)
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    except ValueError as exc:  # bad input: a clear message, no traceback
-        print(f"error: {exc}", file=sys.stderr)
+    except _expected_errors() as exc:  # a clear message, no traceback
+        if debug:
+            traceback.print_exc()
+        print(f"error: {_message(exc)}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

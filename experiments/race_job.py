@@ -27,12 +27,17 @@ import numpy as np
 
 import abstraction
 import learning
+import models
 import sim
+from abstraction.cost import estimation_cost
 from abstraction.diagnosis import on_policy_model
 from abstraction.evaluation import EpisodeFigures, greedy, measure_episodes, predict_episode
 from experiments.output import atomic_write_text, stamp
+from experiments.preflight import check_input_file, check_output_dir, check_output_file
 from experiments.race_methods import Context, method as find_method
 from learning.domains.racetrack import TRUE_WEIGHTS
+from learning.resources import require_fits
+from sim.driving import demonstrations_metadata
 
 COMPARED = "monte_carlo_mmp"  # always raced beside the chosen method
 DEMO_SEED = 1_000_000  # demonstration episodes are seeded apart from the race episodes
@@ -58,6 +63,7 @@ class RaceConfig:
     policy_mode: str = "greedy"
     holdout_pairs: int = 1000
     compare: bool = True  # also race Monte Carlo MMP
+    force_size: bool = False  # skip the memory guard before the estimate
 
     def validate(self) -> None:
         if self.demos < 1 and self.demonstrations is None:
@@ -70,9 +76,20 @@ class RaceConfig:
             raise ValueError(f"--max-steps must be >= 1, got {self.max_steps}")
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"--gamma must be in (0, 1), got {self.gamma}")
-        if self.demonstrations is not None and not Path(self.demonstrations).is_file():
-            raise ValueError(f"--demonstrations: no such file {self.demonstrations}")
+        if self.seed < 0 or self.model_seed < 0:
+            raise ValueError(f"--seed and --model-seed must be >= 0, got {self.seed} and {self.model_seed}")
+        if self.jobs is not None and self.jobs < 1:
+            raise ValueError(f"--jobs must be >= 1, got {self.jobs}")
+        if self.holdout_pairs < 0:
+            raise ValueError(f"--holdout-pairs must be >= 0, got {self.holdout_pairs}")
+        if self.demonstrations is not None:
+            check_input_file(self.demonstrations, "--demonstrations")
         find_method(self.method)  # unknown names fail before any work
+        # outputs are proved writable now, not after the estimate, the learning and the race
+        check_output_file(self.rrd_path, "--rerun")
+        check_output_file(self.rrd_path.with_name("results.json"), "--rerun (results.json beside it)")
+        if not self.no_cache and self.cache_dir is not None:
+            check_output_dir(self.cache_dir, "--cache-dir")
 
     @property
     def rrd_path(self) -> Path:
@@ -172,13 +189,20 @@ def _figures(pred: EpisodeFigures, meas: EpisodeFigures, expert_rps: float | Non
     return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in out.items()}
 
 
-def _load_demonstrations(path: Path, track: str):
+def _load_demonstrations(path: Path, world):
     trajs = sim.load_demonstrations(path)
-    with np.load(path, allow_pickle=False) as z:  # the file's JSON metadata names its track
-        meta = json.loads(str(z["metadata"])) if "metadata" in z.files else {}
+    meta = demonstrations_metadata(path)  # the world settings the file was recorded with
+    track = world.track.name
     recorded = meta.get("track")
     if recorded and recorded != track:
         raise ValueError(f"--demonstrations {path} was recorded on {recorded!r}, not on {track!r}")
+    here = world.settings()
+    if "map" in meta and meta["map"] != here["map"]:
+        raise ValueError(f"--demonstrations {path} was recorded on another map named {track!r} "
+                         "(its stored map differs from this track's)")
+    for name in ("cell_size", "decision_period", "substeps"):
+        if name in meta and meta[name] != here[name]:
+            raise ValueError(f"--demonstrations {path} was recorded with {name} {meta[name]}, this run uses {here[name]}")
     if not trajs:
         raise ValueError(f"--demonstrations {path} holds no trajectory")
     return trajs
@@ -191,17 +215,21 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
     results: dict[str, Any] = {"stamp": stamp(command), "command": command,
                                "config": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()}}
     rrd = cfg.rrd_path
+    if not cfg.force_size:  # from the map alone: a track too large is refused before its world is built
+        require_fits(estimation_cost(models.load_track(cfg.track), cfg.samples, cfg.holdout_pairs, jobs=cfg.jobs),
+                     "--force-size")
     with Stages(console) as stages:
         with stages.stage("build world", 1):
             env = sim.RacetrackEnv(cfg.track, max_steps=cfg.max_steps, start=cfg.start)
             disc = abstraction.Discretizer.for_env(env)
             # recorded demonstrations are checked before the (possibly long) estimation
-            loaded = None if cfg.demonstrations is None else _load_demonstrations(cfg.demonstrations, env.track.name)
+            loaded = None if cfg.demonstrations is None else _load_demonstrations(cfg.demonstrations, env.world)
         with stages.stage("estimate / load model", 1) as st:
             cache = None if cfg.no_cache else (cfg.cache_dir or "default")
             mdp, report = abstraction.estimate_model(env, samples=cfg.samples, seed=cfg.model_seed, jobs=cfg.jobs,
                                                      gamma=cfg.gamma, start=cfg.start, cache_dir=cache,
-                                                     holdout_pairs=cfg.holdout_pairs, progress=st.update)
+                                                     holdout_pairs=cfg.holdout_pairs, progress=st.update,
+                                                     check_size=False)
             domain = report.domain
         results["model"] = report.summary()
         results["model"]["cache_path"] = str(report.cache_path) if report.cache_path else None

@@ -173,4 +173,12 @@ def load_track(name_or_path: str | Path) -> Track:
         path = candidate
     if not path.exists():
         raise TrackError(f"track file {str(path)!r} does not exist")
-    return parse_track(path.read_text(), name=path.stem)
+    if not path.is_file():
+        raise TrackError(f"track file {str(path)!r} is not a regular file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise TrackError(f"track file {str(path)!r} is not a text map (byte {exc.start} is not UTF-8)") from None
+    except OSError as exc:
+        raise TrackError(f"track file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    return parse_track(text, name=path.stem)

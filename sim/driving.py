@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import io
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -231,12 +233,76 @@ def save_demonstrations(path: str | Path, trajectories: list[Trajectory], *, met
     return atomic_write_bytes(path, buffer.getvalue())
 
 
+# array name -> (trailing shape, dtype kind, which offsets index it)
+_DEMO_ARRAYS = {
+    "labels": ((), "U", None), "episodes": ((), "i", None), "seeds": ((), "i", None),
+    "terminated": ((), "b", None), "truncated": ((), "b", None),
+    "time": ((), "f", "state_offsets"), "states": ((4,), "f", "state_offsets"), "cells": ((2,), "i", "state_offsets"),
+    "discrete_states": ((), "i", "state_offsets"),
+    "discrete_actions": ((), "i", "step_offsets"), "rewards": ((), "f", "step_offsets"),
+    "wall_contact": ((), "b", "step_offsets"), "finish": ((), "b", "step_offsets"), "grip": ((), "f", "step_offsets"),
+    "frame_time": ((), "f", "frame_offsets"), "frame_states": ((4,), "f", "frame_offsets"),
+}
+
+
+def _read_demonstration_arrays(path: Path) -> dict[str, np.ndarray]:
+    if not path.exists():
+        raise ValueError(f"{path}: no such demonstrations file")
+    if not path.is_file():
+        raise ValueError(f"{path}: not a regular file")
+    try:
+        z = np.load(path, allow_pickle=False)
+        if not hasattr(z, "files"):
+            raise ValueError(f"{path}: a single .npy array, not an apprentice demonstrations file (.npz)")
+        with z:
+            if "format" not in z.files or str(z["format"]) != FORMAT:
+                raise ValueError(f"{path}: not an apprentice demonstrations file (expected format {FORMAT!r})")
+            return {k: z[k] for k in z.files}
+    except ValueError as exc:
+        if str(exc).startswith(str(path)):
+            raise
+        # numpy says "pickled data" for any file that is neither .npy nor .npz
+        raise ValueError(f"{path}: not an apprentice demonstrations file (not a NumPy .npz archive)") from None
+    except (OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: damaged or truncated demonstrations file ({type(exc).__name__}: {exc})") from None
+
+
+def _check_demonstration_arrays(path: Path, d: dict[str, np.ndarray]) -> None:
+    """Every array present, of the right kind, and every offset inside its array."""
+    need = [*_DEMO_ARRAYS, "commands", "state_offsets", "step_offsets", "frame_offsets", "metadata"]
+    missing = [k for k in need if k not in d]
+    if missing:
+        raise ValueError(f"{path}: damaged demonstrations file, missing arrays {missing}")
+    n = len(d["labels"])
+    for name in ("state_offsets", "step_offsets", "frame_offsets"):
+        off = d[name]
+        if off.dtype.kind not in "iu" or off.shape != (n + 1,) or off[0] != 0 or np.any(np.diff(off) < 0):
+            raise ValueError(f"{path}: damaged demonstrations file, {name} is not {n + 1} increasing offsets from 0")
+    for name, (tail, kind, offsets) in _DEMO_ARRAYS.items():
+        a = d[name]
+        rows = n if offsets is None else int(d[offsets][-1])
+        if a.shape != (rows, *tail) or (a.dtype.kind != kind and not (kind == "f" and a.dtype.kind in "iu")):
+            raise ValueError(f"{path}: damaged demonstrations file, {name} has shape {a.shape} and dtype {a.dtype}, "
+                             f"expected {(rows, *tail)} of kind {kind!r}")
+        if kind == "f" and not np.all(np.isfinite(a)):
+            raise ValueError(f"{path}: damaged demonstrations file, {name} holds NaN or infinite values")
+    commands, steps = d["commands"], int(d["step_offsets"][-1])
+    if commands.shape not in ((steps,), (steps, 2)) or commands.dtype.kind not in "iuf":
+        raise ValueError(f"{path}: damaged demonstrations file, commands has shape {commands.shape}, "
+                         f"expected ({steps},) or ({steps}, 2)")
+    if np.any(np.diff(d["state_offsets"]) != np.diff(d["step_offsets"]) + 1):
+        raise ValueError(f"{path}: damaged demonstrations file, a trajectory's states are not its steps + 1")
+    try:
+        json.loads(str(d["metadata"]))
+    except ValueError:
+        raise ValueError(f"{path}: damaged demonstrations file, its metadata is not JSON") from None
+
+
 def load_demonstrations(path: str | Path) -> list[Trajectory]:
-    """Read a file written by ``save_demonstrations``; ValueError if it is not one."""
-    with np.load(path, allow_pickle=False) as z:
-        if "format" not in z.files or str(z["format"]) != FORMAT:
-            raise ValueError(f"{path}: not an apprentice demonstrations file (expected format {FORMAT!r})")
-        d = {k: z[k] for k in z.files}
+    """Read a file written by ``save_demonstrations``; ValueError naming the file and what is wrong."""
+    path = Path(path)
+    d = _read_demonstration_arrays(path)
+    _check_demonstration_arrays(path, d)
     so, to, fo = d["state_offsets"], d["step_offsets"], d["frame_offsets"]
     out = []
     for i in range(len(d["labels"])):
@@ -253,6 +319,13 @@ def load_demonstrations(path: str | Path) -> list[Trajectory]:
 
 
 def demonstrations_metadata(path: str | Path) -> dict:
-    """The metadata dictionary stored with ``save_demonstrations``."""
-    with np.load(path, allow_pickle=False) as z:
-        return json.loads(str(z["metadata"]))
+    """The metadata dictionary stored with ``save_demonstrations`` (ValueError if the file is not one)."""
+    path = Path(path)
+    d = _read_demonstration_arrays(path)
+    try:
+        meta = json.loads(str(d["metadata"])) if "metadata" in d else {}
+    except ValueError:
+        raise ValueError(f"{path}: damaged demonstrations file, its metadata is not JSON") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: damaged demonstrations file, its metadata is not a JSON object")
+    return meta

@@ -40,6 +40,7 @@ MAX_STEPS = 200
 # Observation bound on |velocity| (cells per period).  The servos never aim beyond 2;
 # a state beyond 4 can only come from an instability and raises SimulationError.
 VELOCITY_BOUND = 4.0
+RESET_OPTIONS = frozenset({"state"})
 
 
 class RacetrackEnv(gym.Env):
@@ -128,6 +129,9 @@ class RacetrackEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = options or {}
+        unknown = sorted(set(options) - RESET_OPTIONS)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; the env knows {sorted(RESET_OPTIONS)}")
         if options.get("state") is not None:
             state = np.asarray(options["state"], dtype=np.float64)
             if state.shape != (4,):
@@ -163,7 +167,14 @@ class RacetrackEnv(gym.Env):
             target_level = target_levels(level, action)
             target = self.physics.discrete_targets(start[None], np.array([action]))[0]
         else:
-            command = np.clip(np.asarray(action, dtype=np.float64).reshape(1, 2), -1.0, 1.0) * CONTINUOUS_SCALE
+            # checked before any physics so a bad command leaves the car where it was
+            try:
+                command = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"a continuous action must be 2 numbers in [-1, 1], got {action!r}") from None
+            if command.size != 2 or not np.all(np.isfinite(command)):
+                raise ValueError(f"a continuous action must be 2 finite numbers in [-1, 1], got {action!r}")
+            command = np.clip(command.reshape(1, 2), -1.0, 1.0) * CONTINUOUS_SCALE
             target = self.physics.continuous_targets(command)[0]
             target_level = velocity_levels(target / self.geometry.speed_unit)
         grip_index = int(self.physics.slip.draw(self.np_random, np.linalg.norm(start[2:]))[0])

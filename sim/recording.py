@@ -130,6 +130,8 @@ class Recorder:
     def __init__(self, path: str | Path, world: World | None = None, *, application_id: str = "apprentice",
                  recording_id: str | None = None) -> None:
         self.path = Path(path)
+        if str(path).strip() in ("", ".") or self.path.is_dir():
+            raise ValueError(f"recording path {str(path)!r} is a directory, not a file name")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
         os.close(fd)
@@ -178,18 +180,24 @@ class Recorder:
         """Flush, finish the file and move it to ``path``."""
         if self._closed:
             return self.path
+        try:
+            self.rec.flush()
+            self.rec.disconnect()  # finishes the file sink (footer included)
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            self.abort()  # still open: abort removes the temporary file
+            raise
         self._closed = True
-        self.rec.flush()
-        self.rec.disconnect()  # finishes the file sink (footer included)
-        os.replace(self._tmp, self.path)
         return self.path
 
     def abort(self) -> None:
         """Drop the recording (no file at ``path``)."""
         if not self._closed:
             self._closed = True
-            self.rec.disconnect()
-            self._tmp.unlink(missing_ok=True)
+            try:
+                self.rec.disconnect()
+            finally:
+                self._tmp.unlink(missing_ok=True)
 
     def __enter__(self) -> "Recorder":
         return self

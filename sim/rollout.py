@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from .actions import CONTINUOUS_SCALE
+from .actions import CONTINUOUS_SCALE, N_ACTIONS
 from .errors import SimulationError
 from .physics import CarPhysics, touching
 from .world import World
@@ -133,6 +133,19 @@ def validate_states(physics: CarPhysics, states: np.ndarray) -> np.ndarray:
     return states
 
 
+def _discrete_actions(actions: np.ndarray) -> np.ndarray:
+    """Integer actions in 0..N_ACTIONS-1 (a float is accepted only when it is a whole number, as env.step)."""
+    if actions.dtype.kind == "b" or actions.dtype.kind not in "iuf":
+        raise ValueError(f"discrete actions must be integers in 0..{N_ACTIONS - 1}, got dtype {actions.dtype}")
+    bad = ~np.isfinite(actions) if actions.dtype.kind == "f" else np.zeros(actions.shape, dtype=bool)
+    with np.errstate(invalid="ignore"):
+        bad |= (actions != np.round(actions)) | (actions < 0) | (actions >= N_ACTIONS)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"discrete actions must be integers in 0..{N_ACTIONS - 1}; action {i} is {actions[i]!r}")
+    return actions.astype(np.int64)
+
+
 def step_batch(
     source,
     states: np.ndarray,
@@ -156,9 +169,11 @@ def step_batch(
     n = states.shape[0]
     actions = np.asarray(actions)
     if actions.ndim == 2 and actions.shape == (n, 2):
+        if actions.dtype.kind not in "biuf" or not np.all(np.isfinite(actions)):
+            raise ValueError("continuous actions must be finite numbers in [-1, 1]")
         targets = physics.continuous_targets(np.clip(actions, -1.0, 1.0) * CONTINUOUS_SCALE)
     elif actions.shape == (n,):
-        targets = physics.discrete_targets(states, actions)
+        targets = physics.discrete_targets(states, _discrete_actions(actions))
     else:
         raise ValueError(f"actions must have shape ({n},) (discrete) or ({n}, 2) (continuous), got {actions.shape}")
     if grip_index is None:
