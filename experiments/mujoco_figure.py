@@ -32,6 +32,7 @@ METRICS = ("reward_per_step", "steps_to_finish", "wall_contacts_per_step", "fini
 LABELS = {"reward_per_step": "reward per step", "steps_to_finish": "steps to the finish",
           "wall_contacts_per_step": "wall contacts per step", "finish_rate": "finish rate"}
 QUICK = dict(seeds=1, max_trajectories=2, episodes=10)
+FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 MAX_STEPS = 200
 
 _STATE: dict = {}
@@ -269,8 +270,12 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
 def reproduce(args: argparse.Namespace) -> int:
     from experiments.output import atomic_write_bytes, atomic_write_text, stamp
 
-    seeds, n_max, episodes = ((QUICK["seeds"], QUICK["max_trajectories"], QUICK["episodes"]) if args.quick
-                              else (args.seeds, args.max_trajectories, args.episodes))
+    from experiments.argtypes import preset
+    from experiments.preflight import check_output_dir
+
+    given = {k: getattr(args, k) for k in FULL}  # explicit flags beat --quick
+    seeds, n_max, episodes = (preset(given[k], args.quick, QUICK[k], FULL[k]) for k in FULL)
+    check_output_dir(args.out, "--out")
     if seeds < 1 or n_max < 1 or episodes < 1:
         raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
     keys = tuple(k for k, _, _ in METHODS)
@@ -300,8 +305,11 @@ def reproduce(args: argparse.Namespace) -> int:
             progress(i)
     print(file=sys.stderr)
     rows.append(_expert_row(args.track, args.samples, max(episodes, 20)))
-    command = "apprentice reproduce mujoco" + (" --quick" if args.quick else
-                                               f" --seeds {seeds} --max-trajectories {n_max} --episodes {episodes}")
+    command = "apprentice reproduce mujoco" + (" --quick" if args.quick else "")
+    for flag, key, value in (("--seeds", "seeds", seeds), ("--max-trajectories", "max_trajectories", n_max),
+                             ("--episodes", "episodes", episodes)):
+        if not args.quick or given[key] is not None:
+            command += f" {flag} {value}"
     if args.track != "racetrack-1":
         command += f" --track {args.track}"
     if args.methods:

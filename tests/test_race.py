@@ -76,7 +76,10 @@ def test_race_takes_recorded_demonstrations(tmp_path, capsys):
     (["--track", "no-such-track"], "unknown track"),
 ])
 def test_race_rejects_bad_input(tmp_path, capsys, argv, message):
-    code, rrd = _race(tmp_path, *argv)
+    try:
+        code, rrd = _race(tmp_path, *argv)
+    except SystemExit as exc:  # refused by the argument parser (exit status 2 too)
+        code, rrd = exc.code, tmp_path / "out" / "race.rrd"
     assert code == 2 and message in capsys.readouterr().err
     assert not rrd.exists()
 

@@ -7,14 +7,16 @@ import sys
 import time
 from pathlib import Path
 
+from experiments.argtypes import nonnegative_int, positive_int
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("drive", help="drive the centerline driver in the MuJoCo racetrack (Rerun recording)")
     p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
-    p.add_argument("--episodes", type=int, default=20, help="seeded episodes (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="episode i is seeded seed + i (default 0)")
+    p.add_argument("--episodes", type=positive_int, default=20, help="seeded episodes (default 20)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="episode i is seeded seed + i (default 0)")
     p.add_argument("--speed-limit", type=float, default=1.0, help="cells per decision period, at most 2 (default 1)")
-    p.add_argument("--max-steps", type=int, default=200, help="decision steps before truncation (default 200)")
+    p.add_argument("--max-steps", type=positive_int, default=200, help="decision steps before truncation (default 200)")
     p.add_argument("--start", choices=("fixed", "random"), default="fixed", help="start cell distribution")
     p.add_argument("--rerun", type=Path, metavar="PATH", help="write a Rerun recording (.rrd); open it with `rerun PATH`")
     p.add_argument("--demonstrations", type=Path, metavar="PATH", help="save the trajectories (.npz, see docs/sim.md)")
@@ -32,8 +34,13 @@ def _drive(args: argparse.Namespace) -> int:
     from sim.driving import drive, save_demonstrations
     from sim.recording import Recorder
 
+    from experiments.preflight import check_output_file
+
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
+    for flag in ("rerun", "demonstrations", "mjcf"):  # before the drive, not after it
+        if getattr(args, flag):
+            check_output_file(getattr(args, flag), f"--{flag}")
     # Not a terminal (a pipe, a log file): do not wrap the table at 80 columns.
     console = Console(width=None if sys.stdout.isatty() else 120)
     env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start)

@@ -13,6 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from experiments import table2
+from experiments.preflight import check_output_dir
 
 
 def register_reproduce(sub: argparse._SubParsersAction) -> None:
@@ -33,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=int, default=50, help="H, their length")
     p.add_argument("--epsilon", type=float, default=None, help="error (default: 10%% of the feature range / (1-gamma))")
     p.add_argument("--delta", type=float, default=0.05, help="1 - confidence for the inverse")
+    p.add_argument("--force-size", action="store_true",
+                   help="build the domain even when its estimated memory exceeds the free memory")
     p.set_defaults(func=print_bound)
 
 
@@ -46,7 +49,8 @@ def reproduce_table2(args) -> int:
     horizon = 20 if args.quick else 50
     trials = 200 if args.quick else 1000
     specs = [table2.RunSpec(s, r, horizon, seed, trials) for s, r in rows for seed in range(seeds)]
-    out_dir = args.output_dir or Path("runs/table2-quick" if args.quick else "results")
+    out_dir = check_output_dir(args.output_dir or Path("runs/table2-quick" if args.quick else "results"),
+                               "--output-dir")
     command = "apprentice reproduce table2" + (" " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "")
     records: list[dict] = []
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -87,15 +91,20 @@ def _print_summary(records: list[dict]) -> None:
     Console().print(table)
 
 
-def _domain(spec: str):
+def _domain(spec: str, force_size: bool = False):
     kind, _, rest = spec.partition(":")
     if kind == "gridworld":
         from learning.domains import gridworld
+        from learning.resources import gridworld_cost, require_fits
 
         try:
             size, regions = (int(v) for v in rest.split(":"))
         except ValueError:
             raise ValueError(f"--domain gridworld:SIZE:REGIONS, got {spec!r}") from None
+        if size < 1 or regions < 1:
+            raise ValueError(f"--domain gridworld:SIZE:REGIONS needs SIZE >= 1 and REGIONS >= 1, got {spec!r}")
+        if not force_size:
+            require_fits(gridworld_cost(size, regions), "--force-size")
         return gridworld(size, regions)
     if kind == "racetrack":
         import models
@@ -108,9 +117,9 @@ def _domain(spec: str):
 def print_bound(args) -> int:
     from learning import hoeffding_bound, trajectories_needed
 
-    domain = _domain(args.domain)
+    domain = _domain(args.domain, args.force_size)
     mdp = domain.mdp
-    F = mdp.F.toarray()
+    F = mdp.F.tocsc()  # per-feature ranges without a dense (S, k) copy
     table = Table(title=f"Theorem 1 on {args.domain}: M={args.trajectories}, H={args.horizon}, gamma={mdp.gamma}")
     for col in ("feature", "f-", "f+", "epsilon", "Pr(error >= eps) <=", f"M for 1-delta={1 - args.delta:g}",
                 "tail gamma^H f+/(1-gamma)"):
@@ -118,7 +127,7 @@ def print_bound(args) -> int:
     k = mdp.n_features
     shown = range(k) if k <= 12 else list(range(6)) + list(range(k - 3, k))
     for i in shown:
-        lo, hi = float(F[:, i].min()), float(F[:, i].max())
+        lo, hi = float(F[:, [i]].min()), float(F[:, [i]].max())
         eps = args.epsilon if args.epsilon is not None else 0.1 * max(hi - lo, 1e-12) / (1 - mdp.gamma)
         p = hoeffding_bound(args.trajectories, args.horizon, eps, gamma=mdp.gamma, f_min=lo, f_max=hi)
         m = trajectories_needed(args.horizon, eps, args.delta, gamma=mdp.gamma, f_min=lo, f_max=hi)

@@ -9,30 +9,34 @@ import argparse
 import sys
 from pathlib import Path
 
+from experiments.argtypes import nonnegative_int, positive_int
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "race", help="estimate the discrete model from MuJoCo, learn from demonstrations, race the table policy")
     p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
-    p.add_argument("--demos", type=int, default=1, help="expert demonstrations recorded in MuJoCo (default 1)")
+    p.add_argument("--demos", type=nonnegative_int, default=1, help="expert demonstrations recorded in MuJoCo (default 1)")
     p.add_argument("--demonstrations", type=Path, metavar="FILE",
                    help="use recorded demonstrations (.npz of `apprentice drive --demonstrations`) instead")
     p.add_argument("--method", default="bootstrapped-mmp",
                    help="learner (default bootstrapped-mmp); `--method list` prints the choices")
-    p.add_argument("--episodes", type=int, default=100, help="seeded MuJoCo episodes per compared policy (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="race episode i is seeded seed + i (default 0)")
-    p.add_argument("--samples", type=int, default=20, help="rollouts per (state, action) for the model (default 20)")
-    p.add_argument("--model-seed", type=int, default=0, help="seed of the model estimation (default 0)")
-    p.add_argument("--max-steps", type=int, default=200, help="decision steps before an episode is truncated (default 200)")
+    p.add_argument("--episodes", type=positive_int, default=100, help="seeded MuJoCo episodes per compared policy (default 100)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="race episode i is seeded seed + i (default 0)")
+    p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
+    p.add_argument("--model-seed", type=nonnegative_int, default=0, help="seed of the model estimation (default 0)")
+    p.add_argument("--max-steps", type=positive_int, default=200, help="decision steps before an episode is truncated (default 200)")
     p.add_argument("--start", choices=("fixed", "random"), default="fixed", help="start distribution (default fixed)")
     p.add_argument("--policy", choices=("greedy", "sample"), default="greedy",
                    help="table lookup: most probable action or a draw from the row (default greedy)")
-    p.add_argument("--jobs", type=int, default=None, help="rollout threads (default: one per core)")
+    p.add_argument("--jobs", type=positive_int, default=None, help="rollout threads (default: one per core)")
     p.add_argument("--cache-dir", type=Path, default=None, help="model cache (default $APPRENTICE_CACHE_DIR or runs/cache)")
     p.add_argument("--no-cache", action="store_true", help="estimate the model afresh and do not store it")
-    p.add_argument("--holdout-pairs", type=int, default=1000,
+    p.add_argument("--holdout-pairs", type=nonnegative_int, default=1000,
                    help="pairs re-rolled for the held-out TV distance (default 1000; 0 skips)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
+    p.add_argument("--force-size", action="store_true",
+                   help="estimate the model even when its estimated memory exceeds the free memory")
     p.add_argument("--rerun", type=Path, metavar="PATH",
                    help="the Rerun recording (default runs/race.rrd; results.json is written beside it)")
     p.set_defaults(func=_race)
@@ -40,13 +44,16 @@ def register(subparsers) -> None:
 
 def register_reproduce(reproduce_subparsers) -> None:
     p = reproduce_subparsers.add_parser("mujoco", help="Fig. 7 (MC/boot MMP, MC/boot LPAL) evaluated in MuJoCo")
-    p.add_argument("--quick", action="store_true", help="a smoke run: 1 seed, 1..2 demonstrations, 10 episodes")
+    p.add_argument("--quick", action="store_true",
+                   help="a smoke run: 1 seed, 1..2 demonstrations, 10 episodes (explicit flags still win)")
     p.add_argument("--track", default="racetrack-1", help="track (default racetrack-1)")
-    p.add_argument("--seeds", type=int, default=10, help="seeds (default 10)")
-    p.add_argument("--max-trajectories", type=int, default=10, help="n = 1..this many demonstrations (default 10)")
-    p.add_argument("--episodes", type=int, default=20, help="MuJoCo episodes per learned policy (default 20)")
-    p.add_argument("--samples", type=int, default=20, help="rollouts per (state, action) for the model (default 20)")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(2, cores))")
+    p.add_argument("--seeds", type=positive_int, default=None, help="seeds (default 10; --quick: 1)")
+    p.add_argument("--max-trajectories", type=positive_int, default=None,
+                   help="n = 1..this many demonstrations (default 10; --quick: 2)")
+    p.add_argument("--episodes", type=positive_int, default=None,
+                   help="MuJoCo episodes per learned policy (default 20; --quick: 10)")
+    p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
+    p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: min(2, cores))")
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
     p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
     p.set_defaults(func=_reproduce)
@@ -73,6 +80,7 @@ def _race(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
+        force_size=args.force_size,
     )
     results = run_race(cfg, console=console, command=_command_line())
     console.print(summary_table(results))

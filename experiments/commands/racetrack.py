@@ -8,9 +8,12 @@ import sys
 import time
 from pathlib import Path
 
+from experiments.argtypes import nonnegative_int, positive_int, preset
+from experiments.preflight import check_output_dir
 from experiments.output import atomic_write_bytes, atomic_write_text, stamp
 
 QUICK = dict(seeds=1, max_trajectories=2)  # on the tiny test track: a smoke run of the whole pipeline
+FULL = dict(seeds=10, max_trajectories=10)
 
 
 def register(subparsers) -> None:
@@ -20,7 +23,7 @@ def register(subparsers) -> None:
     show.add_argument("name", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
     show.add_argument("--expert-png", type=Path, metavar="PATH", help="write a PNG of the map with one expert run")
     show.add_argument("--start", choices=("fixed", "random"), default="fixed", help="start distribution (default fixed)")
-    show.add_argument("--seed", type=int, default=0, help="seed of the drawn expert run")
+    show.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the drawn expert run")
     show.set_defaults(func=_show)
 
 
@@ -31,9 +34,12 @@ def register_reproduce(reproduce_subparsers) -> None:
         p.add_argument("--quick", action="store_true",
                        help=f"a smoke run: {QUICK['seeds']} seed, 1..{QUICK['max_trajectories']} trajectories, "
                             "on the tiny test track unless --tracks is given")
-        p.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
-        p.add_argument("--max-trajectories", type=int, default=10, help="n = 1..this many trajectories (default 10)")
-        p.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(2, cores))")
+        p.add_argument("--seeds", type=positive_int, default=None,
+                       help=f"number of seeds (default {FULL['seeds']}; --quick: {QUICK['seeds']})")
+        p.add_argument("--max-trajectories", type=positive_int, default=None,
+                       help=f"n = 1..this many trajectories (default {FULL['max_trajectories']}; "
+                            f"--quick: {QUICK['max_trajectories']})")
+        p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: min(2, cores))")
         p.add_argument("--tracks", nargs="+", default=None, choices=["racetrack-1", "racetrack-2", "tiny"],
                        help="default: racetrack-1 racetrack-2 (tiny with --quick)")
         p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
@@ -68,9 +74,11 @@ def _reproduce(args: argparse.Namespace) -> int:
     from experiments import race_figures as rf
     from experiments.race_report import report
 
-    seeds, n_max = (QUICK["seeds"], QUICK["max_trajectories"]) if args.quick else (args.seeds, args.max_trajectories)
+    seeds = preset(args.seeds, args.quick, QUICK["seeds"], FULL["seeds"])  # explicit flags beat --quick
+    n_max = preset(args.max_trajectories, args.quick, QUICK["max_trajectories"], FULL["max_trajectories"])
     if seeds < 1 or n_max < 1:
         raise ValueError("--seeds and --max-trajectories must be >= 1")
+    check_output_dir(args.out, "--out")
     jobs = args.jobs or rf.default_jobs()
     tracks = tuple(args.tracks or (["tiny"] if args.quick else ["racetrack-1", "racetrack-2"]))
     skipped = []
@@ -102,8 +110,11 @@ def _reproduce(args: argparse.Namespace) -> int:
                                           jobs=jobs, progress=progress, cache_dir=cache)
                  if r["method"] != "expert"]
         print(file=sys.stderr)
-    command = f"apprentice reproduce {args.figure}" + (" --quick" if args.quick else
-                                                        f" --seeds {seeds} --max-trajectories {n_max}")
+    command = f"apprentice reproduce {args.figure}" + (" --quick" if args.quick else "")
+    if not args.quick or args.seeds is not None:
+        command += f" --seeds {seeds}"
+    if not args.quick or args.max_trajectories is not None:
+        command += f" --max-trajectories {n_max}"
     command += " --diagnose" * bool(getattr(args, "diagnose", False))
     command += f" --jobs {jobs}" + ("" if args.tracks is None else " --tracks " + " ".join(tracks))
     line = stamp(command)

@@ -1,0 +1,35 @@
+"""Argument types for the CLI: a bad number is refused when the line is parsed, naming its flag."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def nonnegative_int(text: str) -> int:
+    """An integer >= 0 (seeds, counts that may be zero)."""
+    value = _integer(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1 (episodes, samples, steps, workers)."""
+    value = _integer(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def preset(explicit: int | None, quick: bool, quick_value: int, full_value: int) -> int:
+    """A flag's value: the one given on the line wins; otherwise the ``--quick`` or the full preset."""
+    if explicit is not None:
+        return explicit
+    return quick_value if quick else full_value
