@@ -343,7 +343,12 @@ def _estimate(base, disc: Discretizer, key: dict, path: Path | None, samples: in
                   "analytic_tv": analytic_tv}
         meta = {"key": key, "track": report.track, "success": success, "seconds": report.seconds,
                 "cpu_seconds": report.cpu_seconds, "n_rollouts": report.n_rollouts}
-        model_cache.save_npz(path, arrays, meta)
+        try:
+            model_cache.save_npz(path, arrays, meta)
+        except OSError as exc:  # a full disk loses the cache entry, not the estimate in hand
+            model_cache.log.warning("notice: could not store the model cache %s (%s); continuing without it",
+                                    path, exc.strerror or exc)
+            report.cache_path = None
     return _finish(disc, report, P, gamma, start)
 
 
