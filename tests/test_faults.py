@@ -112,6 +112,17 @@ def test_cache_dir_that_is_a_file_fails_before_the_estimate(tmp_path, tiny_env, 
         RaceConfig(track="tiny", cache_dir=target, rerun=tmp_path / "r.rrd").validate()
 
 
+def test_failed_cache_save_keeps_the_estimate(tmp_path, tiny_env, monkeypatch, caplog):
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(model_cache, "save_npz", full_disk)
+    with caplog.at_level(logging.WARNING, logger="apprentice.cache"):
+        mdp, report = abstraction.estimate_model(tiny_env, cache_dir=tmp_path, **SMALL)
+    assert mdp.n_states == 200 and report.cache_path is None
+    assert "No space left on device" in caplog.text
+
+
 def test_second_process_waits_for_and_reuses_the_estimate(tmp_path):
     code = ("import sim, abstraction, sys; env = sim.RacetrackEnv('tiny'); "
             "_, r = abstraction.estimate_model(env, samples=20, jobs=1, holdout_pairs=0, cache_dir=sys.argv[1]); "
