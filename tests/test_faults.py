@@ -123,18 +123,26 @@ def test_failed_cache_save_keeps_the_estimate(tmp_path, tiny_env, monkeypatch, c
     assert "No space left on device" in caplog.text
 
 
-def test_second_process_waits_for_and_reuses_the_estimate(tmp_path):
+def test_second_process_waits_for_and_reuses_the_estimate(tmp_path, tiny_env):
+    # This process plays the first estimator: it holds the claim while the second waits.
+    _, made = abstraction.estimate_model(tiny_env, cache_dir=tmp_path / "made", **SMALL)
+    target = tmp_path / "shared" / made.cache_path.name  # the key, hence the name, is the same
+    target.parent.mkdir()
     code = ("import sim, abstraction, sys; env = sim.RacetrackEnv('tiny'); "
-            "_, r = abstraction.estimate_model(env, samples=20, jobs=1, holdout_pairs=0, cache_dir=sys.argv[1]); "
-            "print(r.cached)")
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env=env) for _ in range(2)]
-    outs = [p.communicate(timeout=300) for p in procs]
-    assert all(p.returncode == 0 for p in procs), outs
-    assert sorted(o.strip() for o, _ in outs) == ["False", "True"], outs  # one estimate, one reuse
-    assert len(list(tmp_path.glob("model-*.npz"))) == 1
-    assert not list(tmp_path.glob("*.tmp"))
+            f"_, r = abstraction.estimate_model(env, cache_dir=sys.argv[1], **{SMALL!r}); print(r.cached)")
+    with model_cache.claim(target):
+        proc = subprocess.Popen([sys.executable, "-c", code, str(target.parent)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        lines = []
+        while not lines or (lines[-1] and "another process is estimating" not in lines[-1]):
+            lines.append(proc.stderr.readline())  # blocks until the second process reports that it waits
+        assert "another process is estimating" in lines[-1], "".join(lines)
+        (tmp_path / "copy.tmp").write_bytes(made.cache_path.read_bytes())
+        os.replace(tmp_path / "copy.tmp", target)  # the first estimate lands, then the claim ends
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert out.strip() == "True"  # it loaded the first process's estimate instead of redoing it
+    assert sorted(p.name for p in target.parent.iterdir() if not p.name.startswith(".")) == [target.name]
 
 
 def test_claim_reports_a_wait(tmp_path):
