@@ -8,9 +8,10 @@ of one core (see docs/benchmarks.md).
 
 from __future__ import annotations
 
+from typing import Any
+
 from learning.domains.racetrack import N_ACTIONS, N_VELOCITIES
 from learning.resources import BASELINE_BYTES, Cost
-from models import Track
 
 BYTES_PER_ROLLOUT = 256  # start, final state, codes and flags of every rollout are held at once
 BYTES_PER_PAIR = 2_048  # outcome counts, the estimate, the analytic prior, the MDP and a learner's copies
@@ -18,9 +19,10 @@ ROLLOUTS_PER_SECOND = 20_000  # one core, mujoco.rollout
 WORLD_BYTES_PER_CELL = 4_096  # MuJoCo bodies of the road tiles and walls
 
 
-def estimation_cost(track: Track, samples: int, holdout_pairs: int = 1000, holdout_samples: int = 50,
+def estimation_cost(track: Any, samples: int, holdout_pairs: int = 1000, holdout_samples: int = 50,
                     jobs: int | None = None) -> Cost:
-    """The cost of ``estimate_model`` (and the race around it) on ``track`` with ``samples`` rollouts per pair."""
+    """The cost of ``estimate_model`` (and the race around it) on ``track`` (a ``models.Track``: its
+    ``name``, ``road_cells`` and ``finish_cells``) with ``samples`` rollouts per pair."""
     cells = len(track.road_cells)
     states = cells * N_VELOCITIES
     decided = (cells - len(track.finish_cells)) * N_VELOCITIES * N_ACTIONS

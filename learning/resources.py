@@ -89,3 +89,4 @@ def gridworld_cost(size: int, regions: int) -> Cost:
     return Cost("a gridworld", f"{size}x{size} = {states:,} states, {regions:,} regions",
                 BASELINE_BYTES + states * (GRIDWORLD_BYTES_PER_STATE + GRIDWORLD_BYTES_PER_FEATURE_ENTRY),
                 states * GRIDWORLD_SECONDS_PER_STATE)
+
