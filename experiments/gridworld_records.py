@@ -46,5 +46,13 @@ def read_records(path: Path, types: dict[str, object]) -> list[dict]:
             return value
         return float(value)
 
+    rows = []
     with open(path, newline="") as fh:
-        return [{k: convert(k, v) for k, v in row.items()} for row in csv.DictReader(fh)]
+        reader = csv.DictReader(fh)
+        for row in reader:
+            try:
+                rows.append({k: convert(k, v) for k, v in row.items()})
+            except (KeyError, TypeError, ValueError):
+                raise ValueError(f"{path}, line {reader.line_num}: not a row of this records file "
+                                 f"(fields {sorted(types)}); move the file aside to start afresh") from None
+    return rows

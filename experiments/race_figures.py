@@ -15,6 +15,7 @@ import hashlib
 import io
 import json
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -247,7 +248,10 @@ def run_figure(figure: str, *, seeds: int, max_trajectories: int, tracks=tuple(T
         for g in groups:
             f = _cache_file(cache_dir, g)
             if f.exists():
-                done[g] = json.loads(f.read_text())
+                try:
+                    done[g] = json.loads(f.read_text())
+                except (OSError, UnicodeDecodeError, ValueError):  # a damaged group is run again
+                    print(f"notice: unreadable finished group {f}; recomputing it", file=sys.stderr)
     todo = [g for g in groups if g not in done]
 
     def finished(g, out, i):

@@ -366,3 +366,12 @@ def test_quick_does_not_override_explicit_flags():
     assert preset(None, True, 1, 10) == 1
     assert preset(None, False, 1, 10) == 10
     assert preset(3, True, 1, 10) == 3
+
+
+def test_damaged_records_file_named(tmp_path):
+    from experiments.gridworld_records import read_records
+
+    path = tmp_path / "table.csv"
+    path.write_text("size,seed\n16,0\nsixteen,1\n")
+    with pytest.raises(ValueError, match="table.csv, line 3"):
+        read_records(path, {"size": int, "seed": int})
