@@ -52,9 +52,9 @@ def _expected_errors() -> tuple[type[BaseException], ...]:
     """Bad input, the file system, memory, and the learners' solver failure (if loaded: the
     CLI does not import the learners just to name their error)."""
     errors: list[type[BaseException]] = [ValueError, OSError, MemoryError]
-    lpal = sys.modules.get("learning.lpal")
-    if lpal is not None:
-        errors.append(lpal.SolverError)
+    learning_errors = sys.modules.get("learning.errors")
+    if learning_errors is not None:
+        errors.append(learning_errors.SolverError)
     return tuple(errors)
 
 

@@ -22,7 +22,7 @@ import sim
 from abstraction import cache as model_cache
 from experiments.argtypes import preset
 from experiments.cli import main
-from experiments.race_job import RaceConfig, run_race
+from experiments.mujoco.job import RaceConfig, run_race
 from models import TrackError, load_track
 from sim.controllers import CenterlineDriver
 
@@ -369,7 +369,7 @@ def test_quick_does_not_override_explicit_flags():
 
 
 def test_damaged_records_file_named(tmp_path):
-    from experiments.gridworld_records import read_records
+    from experiments.gridworld.records import read_records
 
     path = tmp_path / "table.csv"
     path.write_text("size,seed\n16,0\nsixteen,1\n")

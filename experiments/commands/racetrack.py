@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from experiments import registry
 from experiments.argtypes import nonnegative_int, positive_int, preset
 from experiments.preflight import check_output_dir
 from experiments.output import atomic_write_bytes, atomic_write_text, stamp
@@ -55,7 +56,7 @@ def register_reproduce(reproduce_subparsers) -> None:
 def _show(args: argparse.Namespace) -> int:
     import learning
     import models
-    from experiments.race_map import describe, draw_png, race_once
+    from experiments.racetrack.track_map import describe, draw_png, race_once
     from learning.domains.racetrack import racetrack
 
     d = racetrack(models.load_track(args.name), start=args.start)
@@ -71,8 +72,8 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from experiments import race_figures as rf
-    from experiments.race_report import report
+    from experiments.racetrack import figures as rf
+    from experiments.racetrack.report import report
 
     seeds = preset(args.seeds, args.quick, QUICK["seeds"], FULL["seeds"])  # explicit flags beat --quick
     n_max = preset(args.max_trajectories, args.quick, QUICK["max_trajectories"], FULL["max_trajectories"])
@@ -126,7 +127,7 @@ def _reproduce(args: argparse.Namespace) -> int:
              f"{load0:.1f} at its start, {os.getloadavg()[0]:.1f} at its end, on {os.cpu_count()} cores)"
              + (f"; groups finished by earlier runs (in {cache}) were reused, not re-timed" if cache is not None else "")
              + ". Learning times are wall-clock per run and include whatever else shared the machine."
-             + (f" {rf.MMP_OPTIONS_NOTE}" if args.figure == "fig7" else "")
+             + (f" {registry.MMP_OPTIONS_NOTE}" if args.figure == "fig7" else "")
              + ("" if not skipped else " Not run: " + "; ".join(skipped) + "."))
     out = args.out
     table = {"fig5": "table5", "fig7": "table6"}[args.figure]
