@@ -375,3 +375,15 @@ def test_damaged_records_file_named(tmp_path):
     path.write_text("size,seed\n16,0\nsixteen,1\n")
     with pytest.raises(ValueError, match="table.csv, line 3"):
         read_records(path, {"size": int, "seed": int})
+
+
+def test_solver_failure_is_one_line(monkeypatch, capsys):
+    from experiments.commands import gridworld as gridworld_commands
+    from learning.errors import SolverError
+
+    def failing(args):
+        raise SolverError("LPAL linear program failed: HiGHS status 8 (infeasible)")
+
+    monkeypatch.setattr(gridworld_commands, "print_bound", failing)
+    assert main(["bound"]) == 2
+    assert capsys.readouterr().err.strip() == "error: LPAL linear program failed: HiGHS status 8 (infeasible)"
