@@ -200,8 +200,16 @@ def _methods() -> dict[str, Method]:
 
 
 METHODS = _methods()
-DEFAULT_METHOD = METHODS["bootstrapped-mmp"]  # ``apprentice race``'s learner
-COMPARED = METHODS["mmp"]  # raced beside it (``results.json`` key: its ``key``)
+# Every method by a Python name, for code that means one of them in particular
+BOOTSTRAPPED_MMP, MMP, LPAL, BOOTSTRAPPED_LPAL, MAXENT_IRL, BOOTSTRAPPED_MAXENT_IRL = (METHODS[name] for name in (
+    "bootstrapped-mmp", "mmp", "lpal", "bootstrapped-lpal", "maxent-irl", "bootstrapped-maxent-irl"))
+KNN, KNN_EUCLIDEAN, SOFT_LOCAL_HOMOMORPHISM, MAXIMUM_ENTROPY, REGRESSION, COMPLETE_POLICY = (METHODS[name] for name in (
+    "knn", "knn-euclidean", "soft-local-homomorphism", "maximum-entropy", "regression", "complete-policy"))
+(LPAL_KNN, LPAL_KNN_EUCLIDEAN, LPAL_SOFT_LOCAL_HOMOMORPHISM, LPAL_MAXIMUM_ENTROPY, LPAL_REGRESSION,
+ LPAL_COMPLETE_POLICY) = (METHODS[f"lpal+{g.name}"] for g in (
+    KNN, KNN_EUCLIDEAN, SOFT_LOCAL_HOMOMORPHISM, MAXIMUM_ENTROPY, REGRESSION, COMPLETE_POLICY))
+DEFAULT_METHOD = BOOTSTRAPPED_MMP  # ``apprentice race``'s learner
+COMPARED = MMP  # raced beside it (``results.json`` key: its ``key``)
 ALIASES = {"monte-carlo-mmp": "mmp", "monte-carlo-lpal": "lpal", "boot-mmp": "bootstrapped-mmp",
            "boot-lpal": "bootstrapped-lpal"}
 
@@ -229,6 +237,14 @@ class Entry:
 
     def learn(self, mdp: MDP, demos, context: Context, cache: dict | None = None) -> Learned:
         return self.method.learn(mdp, demos, context, self.options, cache)
+
+
+def keys(entries) -> dict[str, str]:
+    """Method name -> its results key in ``entries`` (one results file's list)."""
+    out: dict[str, str] = {}
+    for e in entries:
+        out.setdefault(e.method.name, e.key)
+    return out
 
 
 def _entry(name: str, key: str | None = None, label: str | None = None, *,

@@ -23,18 +23,24 @@ from learning.generalize.local_mdp import LocalModels
 from learning.generalize.transfer_lp import transfer_error, transfer_lp
 
 TITLE = "Policy generalisers (issue 3, Table 3)"
+# results keys of the methods this module's claims name
+_KEYS = registry.keys(registry.TABLE1)
+SOFT_HOM, EUCLIDEAN, MANHATTAN, REGRESSION, MAX_ENT = (_KEYS[m.name] for m in (
+    registry.LPAL_SOFT_LOCAL_HOMOMORPHISM, registry.LPAL_KNN_EUCLIDEAN, registry.LPAL_KNN,
+    registry.LPAL_REGRESSION, registry.LPAL_MAXIMUM_ENTROPY))
+
 
 SIZES = [(16, 16, 50), (24, 64, 50), (32, 64, 100), (48, 64, 200)]
 QUICK_SIZES = [(8, 4, 20), (16, 16, 50)]
 # generaliser (its Table 1 key in experiments.registry) -> target seconds by grid size
 TARGETS = {
-    "soft local homomorphism": {32: 2.0, 48: 6.0},
-    "Euclidean k-NN": {48: 1.0},
-    "Manhattan k-NN": {48: 1.0},
-    "regression": {48: 1.0},
-    "maximum entropy": {},
+    SOFT_HOM: {32: 2.0, 48: 6.0},
+    EUCLIDEAN: {48: 1.0},
+    MANHATTAN: {48: 1.0},
+    REGRESSION: {48: 1.0},
+    MAX_ENT: {},
 }
-LPAL_TIMED = "Euclidean k-NN"  # the LPAL + generaliser run whose LPAL time every row reports
+LPAL_TIMED = EUCLIDEAN  # the LPAL + generaliser run whose LPAL time every row reports
 
 
 def _median_time(fn, repeat: int, mdp) -> float:
@@ -143,7 +149,7 @@ def run(quick: bool) -> str:
             seconds = _median_time(functools.partial(generaliser, mdp, demos, context), repeat, mdp)
             paper = paper_row[list(table1).index(name)] if paper_row else None
             target = targets.get(size)
-            note = f"{stats.n_classes} classes, {stats.lps_solved} Eq. 24 tests" if name == "soft local homomorphism" else ""
+            note = f"{stats.n_classes} classes, {stats.lps_solved} Eq. 24 tests" if name == SOFT_HOM else ""
             table.append([
                 f"{size}x{size}/{regions}", name, f"{seconds:.3f}", f"{lpal_s:.2f}", f"{seconds + lpal_s:.2f}",
                 f"{paper:g}" if paper else "n/a",

@@ -21,6 +21,11 @@ from experiments.output import markdown_table
 from learning.domains import gridworld
 
 TITLE = "Core learners on the gridworld (issue 2; paper Table 4)"
+# results keys of the methods this module's claims name
+_KEYS = registry.keys(registry.TABLE2)
+BOOT_MMP, MC_LPAL, BOOT_LPAL = (_KEYS[m.name] for m in (
+    registry.BOOTSTRAPPED_MMP, registry.LPAL, registry.BOOTSTRAPPED_LPAL))
+
 
 # (size, regions) -> paper seconds: MC-MMP, boot-MMP, MC-LPAL, boot-LPAL (Table 4; its
 # 24x24 rows are labelled 16/64/256 regions, we pair them by position with 64/144/576).
@@ -34,8 +39,8 @@ PAPER = {
 }
 _ENTRIES = {e.key: e for e in registry.TABLE2 if e.method.generaliser is None}
 LEARNERS = tuple(_ENTRIES)  # Table 4's columns
-TARGETS = {("bootstrapped MMP", 16): 0.45, ("bootstrapped MMP", 24): 1.0,
-           ("Monte Carlo LPAL", 16): 0.3, ("bootstrapped LPAL", 16): 0.3}
+TARGETS = {(BOOT_MMP, 16): 0.45, (BOOT_MMP, 24): 1.0,
+           (MC_LPAL, 16): 0.3, (BOOT_LPAL, 16): 0.3}
 
 
 def _setup(size: int, regions: int, seed: int, horizon: int = 50):
@@ -53,7 +58,7 @@ def _learn(name: str, mdp, demos):
 
 def _large_run(queue, size: int, regions: int) -> None:
     d, expert, demos = _setup(size, regions, 0, horizon=50)
-    (seconds, cpu), res = _learn("bootstrapped MMP", d.mdp, demos)
+    (seconds, cpu), res = _learn(BOOT_MMP, d.mdp, demos)
     frac = learning.average_reward(d.mdp, res.policy, d.weights, 50) / learning.average_reward(d.mdp, expert, d.weights, 50)
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     queue.put((seconds, cpu, frac, peak_mib, res.iterations))
@@ -142,7 +147,7 @@ def run(quick: bool = False) -> str:
             "(child process; peak = its ru_maxrss).",
             "",
             markdown_table(["grid", "learner", "seconds", "cpu (s)", "iterations", "of expert", "peak memory (MiB)", "target"],
-                           [["128x128", "bootstrapped MMP", f"{seconds:.1f}", f"{cpu:.1f}", its, f"{frac:.3f}", f"{peak:.0f}",
+                           [["128x128", BOOT_MMP, f"{seconds:.1f}", f"{cpu:.1f}", its, f"{frac:.3f}", f"{peak:.0f}",
                              "<= 60 s and < 2048 MiB: " + ("met" if seconds <= 60 and peak < 2048 else "MISSED")]]),
         ]
     return "\n".join(body)

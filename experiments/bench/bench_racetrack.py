@@ -10,9 +10,14 @@ from experiments import registry
 from experiments.output import markdown_table
 
 TITLE = "Racetrack learners (issue 4, Tables 5-6)"
+# results keys of the methods this module's claims name
+_KEYS = registry.keys((*registry.FIG5, *registry.FIG7))
+BOOT_MMP, MC_MMP, BOOT_LPAL, HOMOMORPHISM = (_KEYS[m.name] for m in (
+    registry.BOOTSTRAPPED_MMP, registry.MMP, registry.BOOTSTRAPPED_LPAL, registry.SOFT_LOCAL_HOMOMORPHISM))
+
 
 # results key of experiments.registry.FIG5 / FIG7 -> target seconds per run
-TARGETS = {"bootstrapped_mmp": 7.0, "monte_carlo_mmp": 3.5, "bootstrapped_lpal": 0.6, "homomorphism": 2.0}
+TARGETS = {BOOT_MMP: 7.0, MC_MMP: 3.5, BOOT_LPAL: 0.6, HOMOMORPHISM: 2.0}
 
 
 def run(quick: bool) -> str:
@@ -30,7 +35,7 @@ def run(quick: bool) -> str:
         for key, target in TARGETS.items():
             label = entries[key].label
             paper = rf.paper_seconds(key, track)
-            if key == "homomorphism" and rf.homomorphism_memory(track) > rf.HOMOMORPHISM_MEMORY_LIMIT:
+            if key == HOMOMORPHISM and rf.homomorphism_memory(track) > rf.HOMOMORPHISM_MEMORY_LIMIT:
                 need = rf.homomorphism_memory(track) / 2**30
                 rows.append([track, label, "not run", f"needs {need:.1f} GiB per Eq. 24 LP", target, "**no**",
                              paper, "-"])

@@ -49,6 +49,12 @@ PAPER_TABLE3 = {
     (48, 2304): (89.3, 671.9, 93.36, 183.47, 92.08, 93.62, 91.82),
 }
 SHORT = registry.TABLE1_SHORT
+# results keys of the methods this module's claims name
+_KEYS = registry.keys(registry.TABLE1)
+COMPLETE, SOFT_HOM, MONTE_CARLO, MAX_ENT, EUCLIDEAN, REGRESSION, MANHATTAN = (_KEYS[m.name] for m in (
+    registry.LPAL_COMPLETE_POLICY, registry.LPAL_SOFT_LOCAL_HOMOMORPHISM, registry.LPAL,
+    registry.LPAL_MAXIMUM_ENTROPY, registry.LPAL_KNN_EUCLIDEAN, registry.LPAL_REGRESSION, registry.LPAL_KNN))
+
 FIELDS = list(Record.__dataclass_fields__)
 
 
@@ -91,16 +97,16 @@ def check_claims(groups) -> list[tuple[str, str, bool, str]]:
         mean = {m: float(ms[m]["exact"].mean()) for m in METHODS}
         ratio = {m: mean[m] / mean["expert"] for m in METHODS}
         row = f"{size}x{size}, {regions}"
-        out.append((row, "complete policy >= 0.98 expert", ratio["complete policy"] >= 0.98,
-                    f"{ratio['complete policy']:.3f}"))
+        out.append((row, "complete policy >= 0.98 expert", ratio[COMPLETE] >= 0.98,
+                    f"{ratio[COMPLETE]:.3f}"))
         if not _one_cell(size, regions):
-            for m in ("soft local homomorphism", "Euclidean k-NN", "Manhattan k-NN"):
+            for m in (SOFT_HOM, EUCLIDEAN, MANHATTAN):
                 out.append((row, f"{m} >= 0.95 expert", ratio[m] >= 0.95, f"{ratio[m]:.3f}"))
-        best_local = min(mean[m] for m in ("soft local homomorphism", "Euclidean k-NN", "Manhattan k-NN"))
-        out.append((row, "maximum entropy < soft hom. and both k-NN", mean["maximum entropy"] < best_local,
-                    f"{mean['maximum entropy']:.4f} vs {best_local:.4f}"))
-        out.append((row, "maximum entropy > Monte Carlo", mean["maximum entropy"] > mean["Monte Carlo"],
-                    f"{mean['maximum entropy']:.4f} vs {mean['Monte Carlo']:.4f}"))
+        best_local = min(mean[m] for m in (SOFT_HOM, EUCLIDEAN, MANHATTAN))
+        out.append((row, "maximum entropy < soft hom. and both k-NN", mean[MAX_ENT] < best_local,
+                    f"{mean[MAX_ENT]:.4f} vs {best_local:.4f}"))
+        out.append((row, "maximum entropy > Monte Carlo", mean[MAX_ENT] > mean[MONTE_CARLO],
+                    f"{mean[MAX_ENT]:.4f} vs {mean[MONTE_CARLO]:.4f}"))
     return out
 
 
@@ -204,8 +210,8 @@ def differences(groups, claims) -> list[str]:
                      + "; ".join(f"{r}: {c} ({v})" for r, c, _, v in failed) + ".")
     lpal_gap = []
     for key, ms in sorted(groups.items()):
-        if "complete policy" in ms and "expert" in ms:
-            lpal_gap.append(float(ms["complete policy"]["exact"].mean() / ms["expert"]["exact"].mean()))
+        if COMPLETE in ms and "expert" in ms:
+            lpal_gap.append(float(ms[COMPLETE]["exact"].mean() / ms["expert"]["exact"].mean()))
     if lpal_gap:
         notes += [
             "- **Why LPAL reproduces the generalised policy's value.** The region indicators partition",
@@ -216,8 +222,8 @@ def differences(groups, claims) -> list[str]:
             "  their completions; the average reward over H steps from (0, 0) can still differ slightly",
             f"  (complete policy / expert ranges {min(lpal_gap):.3f}-{max(lpal_gap):.3f} over the rows).",
         ]
-    mc = {key: float(ms["Monte Carlo"]["exact"].mean() / ms["expert"]["exact"].mean())
-          for key, ms in groups.items() if "Monte Carlo" in ms and "expert" in ms}
+    mc = {key: float(ms[MONTE_CARLO]["exact"].mean() / ms["expert"]["exact"].mean())
+          for key, ms in groups.items() if MONTE_CARLO in ms and "expert" in ms}
     paper_mc = {key: PAPER_TABLE1[key][3] / PAPER_TABLE1[key][0] for key in mc if key in PAPER_TABLE1}
     if mc:
         lo, hi = min(mc.values()), max(mc.values())
@@ -234,12 +240,12 @@ def differences(groups, claims) -> list[str]:
             "  the demonstrated counts, which this LP does not allow; we do not know which detail of the",
             "  paper's implementation (normalisation, horizon, policy extraction) caused it.",
         ]
-    reg = {key: float(ms["regression"]["exact"].mean() / ms["expert"]["exact"].mean())
-           for key, ms in groups.items() if "regression" in ms and "expert" in ms}
+    reg = {key: float(ms[REGRESSION]["exact"].mean() / ms["expert"]["exact"].mean())
+           for key, ms in groups.items() if REGRESSION in ms and "expert" in ms}
     if reg:
         paper_reg = [PAPER_TABLE1[k][6] / PAPER_TABLE1[k][0] for k in reg if k in PAPER_TABLE1]
-        me = [float(groups[k]["maximum entropy"]["exact"].mean() / groups[k]["expert"]["exact"].mean())
-              for k in reg if "maximum entropy" in groups[k]]
+        me = [float(groups[k][MAX_ENT]["exact"].mean() / groups[k]["expert"]["exact"].mean())
+              for k in reg if MAX_ENT in groups[k]]
         notes += [
             f"- **Regression** reaches {min(reg.values()):.2f}-{max(reg.values()):.2f} of the expert"
             + (f" (paper {min(paper_reg):.2f}-{max(paper_reg):.2f})" if paper_reg else "")
@@ -302,9 +308,9 @@ def _time_cell(cell, paper: float | None) -> str:
 
 def _time_notes(groups) -> list[str]:
     lp_share = [float(ms[m]["lpal_seconds"].mean() / ms[m]["seconds"].mean())
-                for ms in groups.values() for m in METHODS[1:] if m in ms and m != "Monte Carlo"]
-    slh = [float(ms["soft local homomorphism"]["generalise_seconds"].mean())
-           for ms in groups.values() if "soft local homomorphism" in ms]
+                for ms in groups.values() for m in METHODS[1:] if m in ms and m != MONTE_CARLO]
+    slh = [float(ms[SOFT_HOM]["generalise_seconds"].mean())
+           for ms in groups.values() if SOFT_HOM in ms]
     notes = []
     if lp_share:
         notes.append(f"The LPAL solve takes {min(lp_share):.0%}-{max(lp_share):.0%} of each generaliser column's time.")
@@ -315,7 +321,7 @@ def _time_notes(groups) -> list[str]:
             "open grid: interior, 4 edges, 4 corners) instead of once per pair of states, and the",
             "growing searches of Algorithm 1 are one multi-source search per set of similar states.",
         ]
-    reg = [float(ms["regression"]["generalise_seconds"].mean()) for ms in groups.values() if "regression" in ms]
+    reg = [float(ms[REGRESSION]["generalise_seconds"].mean()) for ms in groups.values() if REGRESSION in ms]
     if reg:
         notes += [
             f"Regression's generaliser takes {min(reg):.2f}-{max(reg):.2f} s: section 7.2's LP solved by Clarabel's",

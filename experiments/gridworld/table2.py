@@ -22,6 +22,11 @@ from learning.domains import gridworld
 
 N_TRAJECTORIES = 10
 METHODS = ("expert", *(e.key for e in registry.TABLE2))
+# results keys of the methods this module's claims name
+_KEYS = registry.keys(registry.TABLE2)
+MC_MMP, BOOT_MMP, MC_LPAL = (_KEYS[m.name] for m in (
+    registry.MMP, registry.BOOTSTRAPPED_MMP, registry.LPAL))
+
 ROWS = [(16, 16), (16, 64), (16, 256), (24, 64), (24, 144), (24, 576)]
 QUICK_ROWS = [(8, 4), (8, 16)]
 
@@ -108,13 +113,13 @@ def report(records: list[dict], command: str) -> str:
         e = groups[k]["expert"]["exact"].mean()
         fr = {m: groups[k][m]["exact"].mean() / e for m in METHODS if m in groups[k]}
         frac_rows.append(lead(k) + [f"{fr.get(m, float('nan')):.3f}" for m in METHODS])
-        if k != (24, 576) and "bootstrapped MMP" in fr:
-            checks.append((f"{k[0]}x{k[0]}/{k[1]}", "bootstrapped MMP >= 0.95 expert", fr["bootstrapped MMP"] >= 0.95,
-                           f"{fr['bootstrapped MMP']:.3f}"))
-        if "Monte Carlo MMP" in fr and "Monte Carlo LPAL" in fr:
-            far = max(fr["Monte Carlo MMP"], fr["Monte Carlo LPAL"]) <= 0.6
+        if k != (24, 576) and BOOT_MMP in fr:
+            checks.append((f"{k[0]}x{k[0]}/{k[1]}", "bootstrapped MMP >= 0.95 expert", fr[BOOT_MMP] >= 0.95,
+                           f"{fr[BOOT_MMP]:.3f}"))
+        if MC_MMP in fr and MC_LPAL in fr:
+            far = max(fr[MC_MMP], fr[MC_LPAL]) <= 0.6
             checks.append((f"{k[0]}x{k[0]}/{k[1]}", "Monte Carlo MMP and LPAL far below (<= 0.6 of the expert)", far,
-                           f"{fr['Monte Carlo MMP']:.3f}, {fr['Monte Carlo LPAL']:.3f}"))
+                           f"{fr[MC_MMP]:.3f}, {fr[MC_LPAL]:.3f}"))
     times = []
     for k in sorted(groups):
         row = lead(k)

@@ -27,6 +27,11 @@ from experiments import registry
 from experiments.output import csv_text
 
 METHODS = registry.MUJOCO_FIG7
+# results keys of the methods this module's claims name
+_KEYS = registry.keys(registry.MUJOCO_FIG7)
+BOOT_MMP, MC_MMP, MC_LPAL, BOOT_LPAL = (_KEYS[m.name] for m in (
+    registry.BOOTSTRAPPED_MMP, registry.MMP, registry.LPAL, registry.BOOTSTRAPPED_LPAL))
+
 DEMO_LENGTH = {"racetrack-1": 20, "racetrack-2": 40}
 METRICS = ("reward_per_step", "steps_to_finish", "wall_contacts_per_step", "finish_rate")
 LABELS = {"reward_per_step": "reward per step", "steps_to_finish": "steps to the finish",
@@ -223,23 +228,23 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
 
     ns = sorted({n for (_, n) in summary})
     out = []
-    if ("bootstrapped_mmp", 1) in summary and ("monte_carlo_mmp", 1) in summary:
-        out.append(f"* One demonstration: bootstrapped MMP reaches {ratio('bootstrapped_mmp', 1):.3f} of the expert's "
-                   f"reward per step, Monte Carlo MMP {ratio('monte_carlo_mmp', 1):.3f} (paper: bootstrapped MMP near "
+    if (BOOT_MMP, 1) in summary and (MC_MMP, 1) in summary:
+        out.append(f"* One demonstration: bootstrapped MMP reaches {ratio(BOOT_MMP, 1):.3f} of the expert's "
+                   f"reward per step, Monte Carlo MMP {ratio(MC_MMP, 1):.3f} (paper: bootstrapped MMP near "
                    "optimal, Monte Carlo MMP clearly below). Over n = " + ", ".join(str(n) for n in ns) +
-                   ": bootstrapped " + ", ".join(f"{ratio('bootstrapped_mmp', n):.2f}" for n in ns) +
-                   "; Monte Carlo " + ", ".join(f"{ratio('monte_carlo_mmp', n):.2f}" for n in ns) + ".")
-    if ("bootstrapped_lpal", 1) in summary:
-        s1 = summary[("bootstrapped_lpal", 1)]
+                   ": bootstrapped " + ", ".join(f"{ratio(BOOT_MMP, n):.2f}" for n in ns) +
+                   "; Monte Carlo " + ", ".join(f"{ratio(MC_MMP, n):.2f}" for n in ns) + ".")
+    if (BOOT_LPAL, 1) in summary:
+        s1 = summary[(BOOT_LPAL, 1)]
         walls, finish = s1["wall_contacts_per_step"][0], s1["finish_rate"][0]
         how = ("it hits walls far more than the expert, as the paper's LPAL maximises the off-road feature"
                if walls > 2 * expert["wall_contacts_per_step"] else
                "it rarely finishes: its bounds v^E_i (Eq. 19) are each the best count of one feature alone, so no "
                "policy comes near all three and the LP trades the finish for on-road steps")
-        out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio('bootstrapped_lpal', 1):.2f} of the expert at "
+        out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio(BOOT_LPAL, 1):.2f} of the expert at "
                    f"n = 1, {walls:.2f} wall contacts per step, finish rate {finish:.2f}): {how}.")
-    if ("monte_carlo_lpal", 1) in summary:
-        out.append(f"* Monte Carlo LPAL does not fail here ({ratio('monte_carlo_lpal', 1):.2f} at n = 1): the "
+    if (MC_LPAL, 1) in summary:
+        out.append(f"* Monte Carlo LPAL does not fail here ({ratio(MC_LPAL, 1):.2f} at n = 1): the "
                    "paper's LPAL failure does not carry over. Not isolated; one candidate: the MuJoCo expert touches "
                    "walls on ~13% of its steps, so the demonstrated off-road count is high and beating it on every "
                    "feature does not require hitting walls.")

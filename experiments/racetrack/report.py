@@ -4,10 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from experiments import registry
 from experiments.output import markdown_table
 from experiments.racetrack.figures import FIGURES, METRICS, paper_seconds, summarise
 
 LABELS = {m.key: m.label for figure in FIGURES.values() for m in figure}
+# results keys of the methods this module's claims name
+_KEYS = registry.keys((*registry.FIG5, *registry.FIG7))
+BOOT_MMP, MC_MMP, MC_LPAL, BOOT_LPAL, HOMOMORPHISM, KNN = (_KEYS[m.name] for m in (
+    registry.BOOTSTRAPPED_MMP, registry.MMP, registry.LPAL, registry.BOOTSTRAPPED_LPAL,
+    registry.SOFT_LOCAL_HOMOMORPHISM, registry.KNN))
+BOOT_MMP_MODEL_START = registry.keys(registry.FIG7_DIAGNOSTIC)[registry.BOOTSTRAPPED_MMP.name]
+
 
 DIFFERENCES = """\
 ## What differs from the paper, and why
@@ -105,19 +113,19 @@ def claims_fig7(rows: list[dict], tracks) -> str:
     for t in tracks:
         ex = summary[(t, "expert")]["reward_per_step"]
         ratio = {}
-        for key in ("bootstrapped_mmp", "monte_carlo_mmp", "monte_carlo_lpal", "bootstrapped_lpal"):
+        for key in (BOOT_MMP, MC_MMP, MC_LPAL, BOOT_LPAL):
             e = summary.get((t, key))
             if e is not None and 1 in e["n"].tolist():
                 ratio[key] = float(e["reward_per_step"][0][e["n"].tolist().index(1)]) / ex
-        if "bootstrapped_mmp" not in ratio:
+        if BOOT_MMP not in ratio:
             continue
-        b = ratio["bootstrapped_mmp"]
-        diag = summary.get((t, "bootstrapped_mmp_model_start"))
-        lpal = {k: v for k, v in ratio.items() if "lpal" in k}
+        b = ratio[BOOT_MMP]
+        diag = summary.get((t, BOOT_MMP_MODEL_START))
+        lpal = {k: v for k, v in ratio.items() if k in (MC_LPAL, BOOT_LPAL)}
         below = all(v < b - 0.1 for v in lpal.values())
         lines.append(
             f"- {t}, one trajectory: bootstrapped MMP earns {b:.3f} of the expert's reward per step "
-            f"({'meets' if b >= 0.9 else 'misses'} >= 0.9); Monte Carlo MMP {ratio.get('monte_carlo_mmp', float('nan')):.3f}; "
+            f"({'meets' if b >= 0.9 else 'misses'} >= 0.9); Monte Carlo MMP {ratio.get(MC_MMP, float('nan')):.3f}; "
             + ", ".join(f"{LABELS[k]} {v:.3f}" for k, v in lpal.items())
             + f" ({'both LPAL variants clearly below' if below else 'LPAL not clearly below'})."
             + (f" Diagnostic: with the model's alpha (Eq. 17 as written), bootstrapped MMP earns "
@@ -132,7 +140,7 @@ def claims_fig5(rows: list[dict], tracks) -> str:
     lines = ["## Claim C7 (section 7.5)", ""]
     better = {"reward_per_step": np.greater, "steps_to_finish": np.less, "offroads_per_step": np.less}
     for t in tracks:
-        h, k = summary.get((t, "homomorphism")), summary.get((t, "knn"))
+        h, k = summary.get((t, HOMOMORPHISM)), summary.get((t, KNN))
         if h is None or k is None:
             continue
         parts = []
