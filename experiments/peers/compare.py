@@ -157,6 +157,14 @@ def _case_table(case: Case, ours: dict, peers: dict, draws: int) -> tuple[list[l
     return rows, stats, peer_stats
 
 
+def _maxent_pairs() -> list[tuple[str, str, str]]:
+    """(output kind, bootstrapped key, plain key) for each output of the MaxEnt IRL entries of
+    ``registry.PEERS`` (the kind is the parenthesis of the key, e.g. "soft policy")."""
+    plain = {e.options.get("policy"): e.key for e in registry.PEERS if e.method is registry.MAXENT_IRL}
+    return [(e.key[e.key.index("(") + 1:-1], e.key, plain[e.options.get("policy")])
+            for e in registry.PEERS if e.method is registry.BOOTSTRAPPED_MAXENT_IRL]
+
+
 def _case_claims(case: Case, ours: dict, stats: dict, peer_stats: dict, probes: dict, draws: int
                  ) -> tuple[list[list], list[str], list[str]]:
     """One case's summary rows, the claims that hold and those that do not."""
@@ -192,8 +200,8 @@ def _case_claims(case: Case, ours: dict, stats: dict, peer_stats: dict, probes: 
         failures.append(f"{case.name}: imitation ({config}) did not finish a run here, so its fraction is "
                         f"unknown; its projected time is {projected:.0f} CPU s per run "
                         f"({projected / b_cpu:.0f}x ours)")
-    for kind in ("soft policy", "greedy on learned reward"):
-        boot, plain = stats[f"bootstrapped_maxent_irl ({kind})"][0], stats[f"maxent_irl ({kind})"][0]
+    for kind, boot_key, plain_key in _maxent_pairs():
+        boot, plain = stats[boot_key][0], stats[plain_key][0]
         if boot > plain:
             passes.append(f"{case.name}: bootstrapped_maxent_irl beats maxent_irl ({kind}): {boot:.4f} vs {plain:.4f}")
         else:
