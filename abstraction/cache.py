@@ -136,9 +136,10 @@ def quarantine(path: str | Path, reason: str) -> Path:
     aside = path.with_name(path.name + ".corrupt")
     try:
         os.replace(path, aside)
-    except OSError:
-        path.unlink(missing_ok=True)
-        aside = path
+    except OSError as exc:  # a read-only cache: recompute without touching the file
+        log.warning("notice: corrupt model cache %s (%s); cannot move it aside (%s), recomputing",
+                    path, reason, exc.strerror or exc)
+        return path
     log.warning("notice: corrupt model cache %s (%s); moved to %s and recomputing", path, reason, aside.name)
     return aside
 

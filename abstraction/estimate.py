@@ -279,11 +279,12 @@ def estimate_model(
     if cache_dir is None:
         return _estimate(base, disc, key, None, samples, seed, jobs, gamma, start, prior_weight, holdout_pairs,
                          holdout_samples, progress, check_size)
-    directory = model_cache.check_cache_dir(model_cache.default_cache_dir() if cache_dir == "default" else cache_dir)
+    directory = Path(model_cache.default_cache_dir() if cache_dir == "default" else cache_dir)
     path = model_cache.cache_path(directory, base.track.name, key)
-    cached = _load_cached(path, key, S, A)
+    cached = _load_cached(path, key, S, A)  # a read-only cache that holds the model is enough
     if cached is not None:
         return _finish(disc, *cached, gamma, start)
+    model_cache.check_cache_dir(directory)  # before the work, not at the save
     with model_cache.claim(path) as waited:
         cached = _load_cached(path, key, S, A) if waited else None  # the other process's estimate
         if cached is not None:
