@@ -123,8 +123,7 @@ def check_csr(arrays: dict[str, np.ndarray], prefix: str, shape: tuple[int, int]
         bad = int(np.searchsorted(indptr, np.flatnonzero(~np.isfinite(data) | (data < 0))[0], side="right") - 1)
         raise CorruptCache(f"{prefix} row {bad} holds a NaN, infinite or negative entry")
     if stochastic:
-        sums = np.add.reduceat(data, indptr[:-1]) if data.size else np.zeros(shape[0])
-        sums[np.diff(indptr) == 0] = 0.0
+        sums = np.bincount(np.repeat(np.arange(shape[0]), np.diff(indptr)), weights=data, minlength=shape[0])
         off = np.flatnonzero(np.abs(sums - 1.0) > 1e-6)
         if off.size:
             raise CorruptCache(f"{prefix} row {int(off[0])} sums to {sums[off[0]]:.6g}, not 1")

@@ -375,7 +375,7 @@ def _load_cached(path: Path, key: dict, n_states: int, n_actions: int) -> tuple[
     except model_cache.CorruptCache as exc:
         model_cache.quarantine(path, str(exc))
         return None
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, IndexError, TypeError, ValueError) as exc:
         model_cache.quarantine(path, f"incomplete: {type(exc).__name__} {exc}")
         return None
     return report, model_cache.unpack_csr(arrays, "P")

@@ -63,7 +63,12 @@ def _corruptions(good: bytes, path: Path) -> dict[str, bytes]:
     nan["P_data"][0] = np.nan
     unnormalised = dict(z)
     unnormalised["P_data"] = z["P_data"] * 2
+    empty_last = dict(z)  # the last row loses its entries: it no longer sums to 1
+    cut = int(z["P_indptr"][-2])
+    empty_last.update(P_data=z["P_data"][:cut], P_indices=z["P_indices"][:cut],
+                      P_indptr=np.minimum(z["P_indptr"], cut))
     return {
+        "empty last row": _npz(empty_last),
         "truncated": good[: len(good) // 2],
         "flipped bytes": bytes(flipped),
         "empty": b"",
