@@ -24,6 +24,7 @@ from experiments.gridworld import table2
 from experiments.gridworld.records import RunSpec
 from experiments.gridworld.table1_report import read_records, write_reports
 from experiments.gridworld.table1_run import run as run_table1
+from experiments.preflight import check_output_dir
 
 # (size, regions) rows of Table 1 and the demonstration length by size (section 7.1).
 ROWS = [(16, 16), (16, 64), (16, 256), (24, 64), (24, 144), (24, 576),
@@ -62,6 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=int, default=50, help="H, their length")
     p.add_argument("--epsilon", type=float, default=None, help="error (default: 10%% of the feature range / (1-gamma))")
     p.add_argument("--delta", type=float, default=0.05, help="1 - confidence for the inverse")
+    p.add_argument("--force-size", action="store_true",
+                   help="build the domain even when its estimated memory exceeds the free memory")
     p.set_defaults(func=print_bound)
 
 
@@ -116,7 +119,8 @@ def _command(target: str) -> str:
 def reproduce_table1(args) -> int:
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
-    out_dir = args.output_dir or Path("runs/table1-quick" if args.quick else "results")
+    out_dir = check_output_dir(args.output_dir or Path("runs/table1-quick" if args.quick else "results"),
+                               "--output-dir")
     command = _command("table1")
     records = read_records(out_dir / "table1.csv") if args.resume or args.report_only else []
     if args.report_only and not records:
@@ -145,7 +149,8 @@ def reproduce_table2(args) -> int:
     horizon = 20 if args.quick else 50
     trials = 200 if args.quick else 1000
     specs = [RunSpec(s, r, horizon, seed, trials) for s, r in rows for seed in range(seeds)]
-    out_dir = args.output_dir or Path("runs/table2-quick" if args.quick else "results")
+    out_dir = check_output_dir(args.output_dir or Path("runs/table2-quick" if args.quick else "results"),
+                               "--output-dir")
     records: list[dict] = []
     run_specs(specs, table2.run, args.jobs, "table2", lambda spec, result: records.extend(result))
     paths = table2.write_reports(records, out_dir, _command("table2"))
@@ -168,15 +173,20 @@ def _print_summary(records: list[dict]) -> None:
     Console().print(table)
 
 
-def _domain(spec: str):
+def _domain(spec: str, force_size: bool = False):
     kind, _, rest = spec.partition(":")
     if kind == "gridworld":
         from learning.domains import gridworld
+        from learning.resources import gridworld_cost, require_fits
 
         try:
             size, regions = (int(v) for v in rest.split(":"))
         except ValueError:
             raise ValueError(f"--domain gridworld:SIZE:REGIONS, got {spec!r}") from None
+        if size < 1 or regions < 1:
+            raise ValueError(f"--domain gridworld:SIZE:REGIONS needs SIZE >= 1 and REGIONS >= 1, got {spec!r}")
+        if not force_size:
+            require_fits(gridworld_cost(size, regions), "--force-size")
         return gridworld(size, regions)
     if kind == "racetrack":
         import models
@@ -189,9 +199,9 @@ def _domain(spec: str):
 def print_bound(args) -> int:
     from learning import hoeffding_bound, trajectories_needed
 
-    domain = _domain(args.domain)
+    domain = _domain(args.domain, args.force_size)
     mdp = domain.mdp
-    F = mdp.F.toarray()
+    F = mdp.F.tocsc()  # per-feature ranges without a dense (S, k) copy
     table = Table(title=f"Theorem 1 on {args.domain}: M={args.trajectories}, H={args.horizon}, gamma={mdp.gamma}")
     for col in ("feature", "f-", "f+", "epsilon", "Pr(error >= eps) <=", f"M for 1-delta={1 - args.delta:g}",
                 "tail gamma^H f+/(1-gamma)"):
@@ -199,7 +209,7 @@ def print_bound(args) -> int:
     k = mdp.n_features
     shown = range(k) if k <= 12 else list(range(6)) + list(range(k - 3, k))
     for i in shown:
-        lo, hi = float(F[:, i].min()), float(F[:, i].max())
+        lo, hi = float(F[:, [i]].min()), float(F[:, [i]].max())
         eps = args.epsilon if args.epsilon is not None else 0.1 * max(hi - lo, 1e-12) / (1 - mdp.gamma)
         p = hoeffding_bound(args.trajectories, args.horizon, eps, gamma=mdp.gamma, f_min=lo, f_max=hi)
         m = trajectories_needed(args.horizon, eps, args.delta, gamma=mdp.gamma, f_min=lo, f_max=hi)
