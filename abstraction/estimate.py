@@ -252,20 +252,12 @@ def estimate_model(
     called as rollouts complete. Returns ``(mdp, report)``; ``report.domain`` is the
     ``RacetrackDomain`` of the estimated model (for ``learning.domains.racetrack_metrics``).
     """
-    if samples < 1:
-        raise ValueError(f"samples must be >= 1, got {samples}")
-    if prior_weight < 0:
-        raise ValueError(f"prior_weight must be >= 0, got {prior_weight}")
-    if holdout_pairs < 0 or holdout_samples < 1:
-        raise ValueError("need holdout_pairs >= 0 and holdout_samples >= 1")
-    if jobs is not None and jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    _check_options(samples, prior_weight, holdout_pairs, holdout_samples, jobs)
     base = getattr(env, "unwrapped", env)
     if getattr(base, "action_mode", "discrete") != "discrete":
         raise ValueError("estimate_model needs a discrete-action RacetrackEnv")
     start = start or getattr(base, "start", "fixed")
     disc = Discretizer.for_env(base, velocity_spread=velocity_spread)
-    S, A = disc.n_states, N_ACTIONS
     key = {"physics": _physics_settings(base), "sampler": disc.settings(), "samples": int(samples), "seed": int(seed),
            "prior_weight": float(prior_weight), "holdout_pairs": int(holdout_pairs),
            "holdout_samples": int(holdout_samples)}
@@ -280,34 +272,16 @@ def estimate_model(
 
     t0, c0 = time.perf_counter(), time.process_time()
     rng = np.random.default_rng(seed)
-    finish_cell = disc.states.is_finish_cell[np.arange(S * A) // (A * N_VELOCITIES)]  # row = s A + a
-    rows = np.flatnonzero(~finish_cell)
+    rows = estimated_rows(disc)
     H = min(holdout_pairs, rows.size)
     total = rows.size * samples + H * holdout_samples
-    rr, starts, codes, nxt, wall, fin = _rollouts(base, disc, rows, samples, rng, jobs, progress, 0, total)
-    counts = outcome_matrix(codes, rr, S * A, S)
-    pair_samples = np.zeros(S * A, dtype=np.int64)
-    pair_samples[rows] = samples
-    success = _success_rates(starts, rr % A, nxt, wall, fin)
-
-    analytic = analytic_outcome_matrix(disc)
-    scale = 1.0 / np.maximum(pair_samples + prior_weight, 1e-300)  # rows with no sample are replaced below
-    mixed = sp.diags(np.where(pair_samples > 0, scale, 0.0)) @ (counts + prior_weight * analytic)
-    P = (mixed + sp.diags((pair_samples == 0).astype(float)) @ analytic).tocsr()
-    P.eliminate_zeros()
-    analytic_tv = np.where(pair_samples > 0, row_tv(P, analytic), np.nan)
-
+    tick = None if progress is None else (lambda done, _total: progress(done, total))
+    counts, pair_samples, success = sample_counts(base, disc, rows, samples, rng, jobs, tick)
+    P, analytic_tv = mix_prior(disc, counts, pair_samples, prior_weight)
     hold_rng = np.random.default_rng([seed, 1])  # an independent stream: fresh rollouts
-    hold_rows = np.sort(hold_rng.choice(rows, size=H, replace=False)) if H else np.empty(0, dtype=np.int64)
-    if H:
-        hr, _, hcodes, *_ = _rollouts(base, disc, hold_rows, holdout_samples, hold_rng, jobs, progress,
-                                      rows.size * samples, total)
-        fresh = outcome_matrix(hcodes, np.searchsorted(hold_rows, hr), H, S) / holdout_samples
-        holdout_tv = row_tv(P[hold_rows], fresh)
-        holdout_floor = _sampling_floor(P, hold_rows, holdout_samples, hold_rng)
-        holdout_floor_estimate = _sampling_floor(P, hold_rows, holdout_samples, hold_rng, n_estimate=samples)
-    else:
-        holdout_tv = holdout_floor = holdout_floor_estimate = np.empty(0)
+    hold_tick = None if progress is None else (lambda done, _total: progress(rows.size * samples + done, total))
+    hold_rows, holdout_tv, holdout_floor, holdout_floor_estimate = holdout_distance(
+        base, disc, P, rows, H, holdout_samples, samples, hold_rng, jobs, hold_tick)
     report = ModelReport(
         track=base.track.name, samples=samples, seed=seed, prior_weight=float(prior_weight), settings=key,
         counts=counts, pair_samples=pair_samples, holdout_rows=hold_rows, holdout_tv=holdout_tv,
@@ -317,14 +291,76 @@ def estimate_model(
         cache_path=path,
     )
     if path is not None:
-        arrays = {**model_cache.pack_csr("P", P), **model_cache.pack_csr("counts", counts),
-                  "pair_samples": pair_samples, "holdout_rows": hold_rows, "holdout_tv": holdout_tv,
-                  "holdout_floor": holdout_floor, "holdout_floor_estimate": holdout_floor_estimate,
-                  "analytic_tv": analytic_tv}
-        meta = {"key": key, "track": report.track, "success": success, "seconds": report.seconds,
-                "cpu_seconds": report.cpu_seconds, "n_rollouts": report.n_rollouts}
-        model_cache.save_npz(path, arrays, meta)
+        _save(path, report, P)
     return _finish(disc, report, P, gamma, start)
+
+
+def _check_options(samples: int, prior_weight: float, holdout_pairs: int, holdout_samples: int,
+                   jobs: int | None) -> None:
+    if samples < 1:
+        raise ValueError(f"samples must be >= 1, got {samples}")
+    if prior_weight < 0:
+        raise ValueError(f"prior_weight must be >= 0, got {prior_weight}")
+    if holdout_pairs < 0 or holdout_samples < 1:
+        raise ValueError("need holdout_pairs >= 0 and holdout_samples >= 1")
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+
+
+def estimated_rows(disc: Discretizer) -> np.ndarray:
+    """The (state, action) rows that are rolled out: every pair whose state is not on a finish cell."""
+    S, A = disc.n_states, N_ACTIONS
+    finish_cell = disc.states.is_finish_cell[np.arange(S * A) // (A * N_VELOCITIES)]  # row = s A + a
+    return np.flatnonzero(~finish_cell)
+
+
+def sample_counts(env, disc: Discretizer, rows: np.ndarray, samples: int, rng: np.random.Generator,
+                  jobs: int | None, progress: Progress | None) -> tuple[sp.csr_matrix, np.ndarray, dict]:
+    """``samples`` rollouts per pair of ``rows`` from uniform in-cell starts: the outcome counts
+    (S*A, 2S+1), the rollouts per pair (S*A,) and the measured acceleration success rates."""
+    S, A = disc.n_states, N_ACTIONS
+    rr, starts, codes, nxt, wall, fin = _rollouts(env, disc, rows, samples, rng, jobs, progress, 0, rows.size * samples)
+    counts = outcome_matrix(codes, rr, S * A, S)
+    pair_samples = np.zeros(S * A, dtype=np.int64)
+    pair_samples[rows] = samples
+    return counts, pair_samples, _success_rates(starts, rr % A, nxt, wall, fin)
+
+
+def mix_prior(disc: Discretizer, counts: sp.csr_matrix, pair_samples: np.ndarray,
+              prior_weight: float) -> tuple[sp.csr_matrix, np.ndarray]:
+    """The estimated rows ``P = (counts + w P_analytic) / (samples + w)`` (the analytic row where a
+    pair has no sample), and each row's TV distance to the analytic model (NaN where unsampled)."""
+    analytic = analytic_outcome_matrix(disc)
+    scale = 1.0 / np.maximum(pair_samples + prior_weight, 1e-300)  # rows with no sample are replaced below
+    mixed = sp.diags(np.where(pair_samples > 0, scale, 0.0)) @ (counts + prior_weight * analytic)
+    P = (mixed + sp.diags((pair_samples == 0).astype(float)) @ analytic).tocsr()
+    P.eliminate_zeros()
+    return P, np.where(pair_samples > 0, row_tv(P, analytic), np.nan)
+
+
+def holdout_distance(env, disc: Discretizer, P: sp.csr_matrix, rows: np.ndarray, n_pairs: int, n: int, samples: int,
+                     rng: np.random.Generator, jobs: int | None, progress: Progress | None):
+    """``n_pairs`` random pairs of ``rows`` rolled out ``n`` times afresh: the pairs, their held-out
+    TV distance to ``P``, and the two sampling floors (an exact model; a perfect ``samples``-rollout
+    estimate)."""
+    if not n_pairs:
+        empty = np.empty(0)
+        return np.empty(0, dtype=np.int64), empty, empty, empty
+    hold_rows = np.sort(rng.choice(rows, size=n_pairs, replace=False))
+    hr, _, hcodes, *_ = _rollouts(env, disc, hold_rows, n, rng, jobs, progress, 0, n_pairs * n)
+    fresh = outcome_matrix(hcodes, np.searchsorted(hold_rows, hr), n_pairs, disc.n_states) / n
+    return (hold_rows, row_tv(P[hold_rows], fresh), _sampling_floor(P, hold_rows, n, rng),
+            _sampling_floor(P, hold_rows, n, rng, n_estimate=samples))
+
+
+def _save(path: Path, report: ModelReport, P: sp.csr_matrix) -> None:
+    arrays = {**model_cache.pack_csr("P", P), **model_cache.pack_csr("counts", report.counts),
+              "pair_samples": report.pair_samples, "holdout_rows": report.holdout_rows,
+              "holdout_tv": report.holdout_tv, "holdout_floor": report.holdout_floor,
+              "holdout_floor_estimate": report.holdout_floor_estimate, "analytic_tv": report.analytic_tv}
+    meta = {"key": report.settings, "track": report.track, "success": report.success, "seconds": report.seconds,
+            "cpu_seconds": report.cpu_seconds, "n_rollouts": report.n_rollouts}
+    model_cache.save_npz(path, arrays, meta)
 
 
 def _report_from_cache(loaded, key: dict, path: Path) -> ModelReport:
