@@ -23,3 +23,14 @@ def test_drive_command_writes_recording_and_demonstrations(tmp_path, capsys):
 def test_drive_command_rejects_bad_input(capsys):
     assert main(["drive", "--track", "no-such-track", "--episodes", "1"]) == 2
     assert "unknown track" in capsys.readouterr().err
+
+
+def test_drive_command_records_continuous_demonstrations(tmp_path, capsys):
+    rrd, npz = tmp_path / "drive.rrd", tmp_path / "demos.npz"
+    code = main(["drive", "--track", "tiny", "--controller", "centerline-continuous", "--episodes", "2",
+                 "--rerun", str(rrd), "--demonstrations", str(npz)])
+    out = capsys.readouterr().out
+    assert code == 0 and "continuous commands" in out and "finish rate 2/2" in out
+    trajs = load_demonstrations(npz)
+    assert all(t.commands.ndim == 2 and t.commands.shape[1] == 2 for t in trajs)
+    assert {"/runs/centerline-continuous/0/car"} <= {str(c.entity_path) for c in rrc.RrdReader(rrd).stream()}

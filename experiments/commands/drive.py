@@ -1,4 +1,10 @@
-"""``apprentice drive``: the centerline driver in the MuJoCo racetrack, recorded with Rerun."""
+"""``apprentice drive``: the centerline driver in the MuJoCo racetrack, recorded with Rerun.
+
+``--controller centerline`` gives discrete commands (the five actions of the discrete
+model); ``centerline-continuous`` drives the same path with continuous target velocities
+(``action_mode="continuous"``), the kind of demonstration a logged human or robot driver
+gives. ``--demonstrations FILE`` saves either for ``apprentice race --demonstrations FILE``.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +14,15 @@ import time
 from pathlib import Path
 
 
+CONTROLLERS = ("centerline", "centerline-continuous")
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("drive", help="drive the centerline driver in the MuJoCo racetrack (Rerun recording)")
     p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
+    p.add_argument("--controller", choices=CONTROLLERS, default="centerline",
+                   help="centerline: discrete actions; centerline-continuous: continuous target velocities "
+                        "(default centerline)")
     p.add_argument("--episodes", type=int, default=20, help="seeded episodes (default 20)")
     p.add_argument("--seed", type=int, default=0, help="episode i is seeded seed + i (default 0)")
     p.add_argument("--speed-limit", type=float, default=1.0, help="cells per decision period, at most 2 (default 1)")
@@ -36,20 +48,23 @@ def _drive(args: argparse.Namespace) -> int:
         raise ValueError("--episodes must be >= 1")
     # Not a terminal (a pipe, a log file): do not wrap the table at 80 columns.
     console = Console(width=None if sys.stdout.isatty() else 120)
-    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start)
-    driver = CenterlineDriver(env.track, speed_limit=args.speed_limit)
+    continuous = args.controller == "centerline-continuous"
+    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start,
+                           action_mode="continuous" if continuous else "discrete")
+    driver = CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous)
     if args.mjcf:
         env.world.save_xml(args.mjcf)
         console.print(f"wrote {args.mjcf} (open with `python -m mujoco.viewer --mjcf={args.mjcf}`)")
     t0 = time.perf_counter()
     if args.rerun:
         with Recorder(args.rerun, env.world) as rec:
-            trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, recorder=rec, label="centerline")
+            trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, recorder=rec, label=args.controller)
     else:
-        trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, label="centerline")
+        trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, label=args.controller)
     elapsed = time.perf_counter() - t0
 
-    table = Table(title=f"Centerline driver on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
+    kind = "continuous commands" if continuous else "discrete commands"
+    table = Table(title=f"Centerline driver ({kind}) on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
     for col in ("episode", "seed", "steps", "finished", "return", "reward/step", "wall contacts/step"):
         table.add_column(col, justify="right")
     for t in trajs:
@@ -73,7 +88,8 @@ def _drive(args: argparse.Namespace) -> int:
         console.print(f"wrote {args.rerun} (open with `rerun {args.rerun}`)")
     if args.demonstrations:
         save_demonstrations(args.demonstrations, trajs, metadata={
-            **env.world.settings(), "controller": "CenterlineDriver", "speed_limit": args.speed_limit,
+            **env.world.settings(), "controller": "CenterlineDriver", "controller_option": args.controller,
+            "action_mode": "continuous" if continuous else "discrete", "speed_limit": args.speed_limit,
             "episodes": args.episodes, "seed": args.seed,
         })
         console.print(f"wrote {args.demonstrations}")
