@@ -7,7 +7,8 @@ Stages (each with a progress bar; a summary table at the end):
    (``abstraction.estimate_model``);
 3. the expert: the optimal policy of the estimated model under the true weights
    (5, 0, 200), driven in MuJoCo as a table policy to record ``demos`` demonstrations
-   (or recorded ones from a file), discretised into (state, action) pairs;
+   (or recorded ones from a file), discretised into (state, action) pairs, with the
+   demonstration-aware model and the fit figures (``experiments.race_fit``);
 4. learn with the chosen method, and with Monte Carlo MMP for comparison;
 5. race: drive the expert, the learned policy and MC-MMP's policy for ``episodes``
    seeded episodes each (the same seeds for all: common random numbers);
@@ -31,6 +32,7 @@ import sim
 from abstraction.diagnosis import on_policy_model
 from abstraction.evaluation import EpisodeFigures, greedy, measure_episodes, predict_episode
 from experiments.output import atomic_write_text, stamp
+from experiments.race_fit import ACTIONS, MODELS, demonstration_stage
 from experiments.race_methods import Context, method as find_method
 from learning.domains.racetrack import TRUE_WEIGHTS
 
@@ -58,6 +60,8 @@ class RaceConfig:
     policy_mode: str = "greedy"
     holdout_pairs: int = 1000
     compare: bool = True  # also race Monte Carlo MMP
+    model: str = "demonstrations"  # the learners' model: "demonstrations" (demonstration-aware) or "uniform"
+    actions: str = "auto"  # demonstrated actions: "auto", "inferred" or "command" (see experiments.race_fit)
 
     def validate(self) -> None:
         if self.demos < 1 and self.demonstrations is None:
@@ -72,6 +76,10 @@ class RaceConfig:
             raise ValueError(f"--gamma must be in (0, 1), got {self.gamma}")
         if self.demonstrations is not None and not Path(self.demonstrations).is_file():
             raise ValueError(f"--demonstrations: no such file {self.demonstrations}")
+        if self.model not in MODELS:
+            raise ValueError(f"--model must be one of {MODELS}, got {self.model!r}")
+        if self.actions not in ACTIONS:
+            raise ValueError(f"--actions must be one of {ACTIONS}, got {self.actions!r}")
         find_method(self.method)  # unknown names fail before any work
 
     @property
@@ -221,7 +229,9 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
                     for i, t in enumerate(demo_trajs):
                         _replay(recorder, env, t, i, disc)
                     source = str(cfg.demonstrations)
-                demos = abstraction.discretize_demonstrations(demo_trajs, disc)
+            with stages.stage("demonstrations: model, fit", 1):
+                learn_mdp, domain, demos, results["demonstration_fit"] = demonstration_stage(
+                    cfg, env, disc, report, demo_trajs)
             results["demonstrations"] = {
                 "source": source, "trajectories": len(demos), "pairs": int(sum(len(d) for d in demos)),
                 "distinct_states": int(len({s for d in demos for s, _ in d})),
@@ -237,7 +247,7 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
             with stages.stage("learn", len(learners)) as st:
                 for slot, m in learners:
                     t0, c0 = time.perf_counter(), time.process_time()
-                    policy, weights = m.run(mdp, demos, ctx)
+                    policy, weights = m.run(learn_mdp, demos, ctx)
                     learn_info[slot] = {"method": m.name, "key": m.key, "label": m.label,
                                         "learn_seconds": time.perf_counter() - t0,
                                         "learn_cpu_seconds": time.process_time() - c0,

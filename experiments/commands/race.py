@@ -32,6 +32,12 @@ def register(subparsers) -> None:
     p.add_argument("--no-cache", action="store_true", help="estimate the model afresh and do not store it")
     p.add_argument("--holdout-pairs", type=int, default=1000,
                    help="pairs re-rolled for the held-out TV distance (default 1000; 0 skips)")
+    p.add_argument("--model", choices=("demonstrations", "uniform"), default="demonstrations",
+                   help="the learners' model: the uniform estimate with the rows the demonstrations visit "
+                        "re-estimated where the car was (default), or the uniform estimate alone")
+    p.add_argument("--actions", choices=("auto", "inferred", "command"), default="auto",
+                   help="demonstrated actions: the model's best explanation of each step (inferred), the command "
+                        "(command), or inferred for continuous commands and the command otherwise (auto, default)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
     p.add_argument("--rerun", type=Path, metavar="PATH",
                    help="the Rerun recording (default runs/race.rrd; results.json is written beside it)")
@@ -61,6 +67,7 @@ def _race(args: argparse.Namespace) -> int:
 
     from experiments.race_job import RaceConfig, run_race
     from experiments.race_methods import METHODS
+    from experiments.race_fit import fit_caption
     from experiments.race_summary import summary_table
 
     if args.method == "list":
@@ -73,9 +80,11 @@ def _race(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
+        model=args.model, actions=args.actions,
     )
     results = run_race(cfg, console=console, command=_command_line())
     console.print(summary_table(results))
+    console.print(fit_caption(results))
     console.print(f"wrote {results['rrd']} (open with `rerun {results['rrd']}`) and {results['results_path']}")
     return 0
 
