@@ -1,0 +1,165 @@
+"""Continuous demonstrations: how the models explain them, and what the default learner makes of them.
+
+The demonstrator is the centerline driver with continuous commands
+(``CenterlineDriver(track, continuous=True)``, env ``action_mode="continuous"``) on
+racetrack-1, 10 seeds x {1, 5} demonstrations; the uniform model is the cached
+20-samples-per-pair estimate (model seed 0). Per seed and number of demonstrations:
+
+* the share of demonstrated transitions with probability 0 in the uniform model (command
+  actions, as ``apprentice race --model uniform --actions command`` learns; and under every
+  action), the inverse model's agreement with the command mapping, and in the
+  demonstration-aware model (``abstraction.demonstration_model``, defaults) on the
+  demonstrations it was built from and on 10 *held-out* demonstrations of the same driver
+  (other seeds; actions inferred in that model);
+* the extra cost of the demonstration-aware estimate (uncached, one thread);
+* the default learner of ``apprentice race`` (bootstrapped MMP) on the demonstration-aware
+  model with the inferred actions (the race default), and on the uniform model with the
+  command actions (the behaviour before the demonstration-aware model), raced for 20 MuJoCo
+  episodes (seeds 0-19) beside the demonstrator's own 20 episodes on the same seeds.
+
+Targets: zero-probability share <= 2 %; the learned table finishes >= 0.99 of its episodes
+at a reward per step no lower than the demonstrator's; demonstration-aware estimate < 10 s.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+TITLE = "Continuous demonstrations: model fit and the default learner in MuJoCo"
+SEEDS = tuple(range(100, 110))
+DEMOS = (1, 5)
+EPISODES = 20
+HELD_OUT = 10
+TARGET_ZERO = 0.02
+TARGET_FINISH = 0.99
+TARGET_SECONDS = 10.0
+
+
+def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, episodes: int) -> dict:
+    import abstraction
+    import sim
+    from abstraction.evaluation import measure_episodes
+    from abstraction.fit import demonstration_fit, infer_actions, outcome_probabilities
+    from experiments.race_methods import Context
+
+    trajs = sim.drive(cenv, driver, episodes=n, seed=1000 * seed)
+    held = sim.drive(cenv, driver, episodes=HELD_OUT, seed=1000 * seed + 500)
+    demonstrator = measure_episodes(sim.drive(cenv, driver, episodes=episodes, seed=0), gamma=0.99)
+    steps = abstraction.demonstrated_steps(trajs, disc)
+    held_steps = abstraction.demonstrated_steps(held, disc)
+    P_u = outcome_probabilities(domain.dynamics)
+    inferred = infer_actions(P_u, steps)
+    t0 = time.perf_counter()
+    mdp, rep = abstraction.demonstration_model(env, domain, report, trajs, jobs=1, cache_dir=None)
+    aware_seconds = time.perf_counter() - t0
+    P_d = outcome_probabilities(rep.domain.dynamics)
+    row = {
+        "seed": seed, "n": n, "steps": steps.size,
+        "zero_uniform_command": demonstration_fit(P_u, steps).zero_share,
+        "zero_uniform_every": demonstration_fit(P_u, steps).zero_share_every_action,
+        "agreement": inferred.agreement,
+        "zero_aware": demonstration_fit(P_d, steps, rep.actions).zero_share,
+        "zero_aware_held_out": demonstration_fit(P_d, held_steps, infer_actions(P_d, held_steps).actions).zero_share,
+        "zero_uniform_held_out": demonstration_fit(P_u, held_steps, infer_actions(P_u, held_steps).actions).zero_share,
+        "aware_seconds": aware_seconds,
+        "demonstrator_rps": demonstrator.reward_per_step, "demonstrator_finish": demonstrator.finish_rate,
+    }
+    ctx = Context(expert_policy=None, coordinates=domain.coordinates)
+    for name, model, demos in (("aware", mdp, steps.pairs(rep.actions)), ("uniform", domain.mdp, steps.pairs())):
+        t0 = time.perf_counter()
+        policy, _ = learner.run(model, demos, ctx)
+        row[f"{name}_learn_seconds"] = time.perf_counter() - t0
+        runs = measure_episodes(sim.drive(env, abstraction.TablePolicy(policy, disc), episodes=episodes, seed=0),
+                                gamma=0.99)
+        row[f"{name}_rps"], row[f"{name}_finish"] = runs.reward_per_step, runs.finish_rate
+    return row
+
+
+def run(quick: bool = False) -> str:
+    import abstraction
+    import sim
+    from experiments.output import markdown_table
+    from experiments.race_job import RaceConfig
+    from experiments.race_methods import method
+    from sim.controllers import CenterlineDriver
+
+    seeds, episodes = (SEEDS[:2], 5) if quick else (SEEDS, EPISODES)
+    load_before = os.getloadavg()[0]
+    env = sim.RacetrackEnv("racetrack-1")
+    cenv = sim.RacetrackEnv("racetrack-1", action_mode="continuous")
+    driver = CenterlineDriver(cenv.track, continuous=True)
+    _, report = abstraction.estimate_model(env, samples=20, seed=0, jobs=1)
+    disc = abstraction.Discretizer.for_env(env)
+    default = RaceConfig().method
+    learner = method(default)
+    rows = []
+    for n in DEMOS:
+        for seed in seeds:
+            rows.append(_case(env, cenv, driver, report.domain, report, disc, learner, seed, n, episodes))
+            print(f"  seed {seed} n={n}: zero {rows[-1]['zero_aware']:.3f} held-out {rows[-1]['zero_aware_held_out']:.3f}"
+                  f" aware {rows[-1]['aware_rps']:.2f}/{rows[-1]['aware_finish']:.2f}"
+                  f" uniform {rows[-1]['uniform_rps']:.2f}/{rows[-1]['uniform_finish']:.2f}", flush=True)
+    env.close()
+    cenv.close()
+    return _report(rows, default, episodes, load_before, os.getloadavg()[0])
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _report(rows: list[dict], learner: str, episodes: int, load_before: float, load_after: float) -> str:
+    from experiments.output import markdown_table
+
+    summary = []
+    for n in DEMOS:
+        sel = [r for r in rows if r["n"] == n]
+        col = lambda k: np.array([r[k] for r in sel])  # noqa: E731
+        ok = lambda name: int(sum(r[f"{name}_finish"] >= TARGET_FINISH and  # noqa: E731
+                                  r[f"{name}_rps"] >= r["demonstrator_rps"] for r in sel))
+        summary.append([
+            n, len(sel), _pct(col("zero_uniform_command").mean()), _pct(col("zero_uniform_every").mean()),
+            f"{col('agreement').mean():.2f}", _pct(col("zero_aware").max()), _pct(col("zero_aware_held_out").mean()),
+            _pct(col("zero_aware_held_out").max()), f"{col('aware_seconds').max():.2f} s",
+            f"{col('demonstrator_rps').mean():.2f}",
+            f"{col('aware_rps').mean():.2f} / {col('aware_finish').mean():.2f} ({ok('aware')}/{len(sel)})",
+            f"{col('uniform_rps').mean():.2f} / {col('uniform_finish').mean():.2f} ({ok('uniform')}/{len(sel)})",
+        ])
+    per_seed = [[r["seed"], r["n"], r["steps"], _pct(r["zero_uniform_command"]), _pct(r["zero_aware_held_out"]),
+                 f"{r['aware_seconds']:.2f}", f"{r['demonstrator_rps']:.2f}",
+                 f"{r['aware_rps']:.2f}", f"{r['aware_finish']:.2f}", f"{r['uniform_rps']:.2f}", f"{r['uniform_finish']:.2f}"]
+                for r in rows]
+    worst_zero = max(max(r["zero_aware"], r["zero_aware_held_out"]) for r in rows)
+    meets = [r for r in rows if r["aware_finish"] >= TARGET_FINISH and r["aware_rps"] >= r["demonstrator_rps"]]
+    lines = [
+        f"Centerline driver, continuous commands, racetrack-1; {len(rows) // len(DEMOS)} seeds x {list(DEMOS)} "
+        f"demonstrations; learner `{learner}` (the `apprentice race` default), {episodes} MuJoCo episodes per "
+        f"learned table and for the demonstrator (seeds 0-{episodes - 1}). Zero = share of demonstrated transitions with probability "
+        "0 under the assigned action. 'aware' = the demonstration-aware model with inferred actions (the race default); "
+        "'uniform' = the uniform estimate with the command mapping. Finish/reward columns: mean reward per step / "
+        "mean finish rate (seeds meeting both parts of the target).",
+        "",
+        markdown_table(["demos", "seeds", "zero, uniform", "zero, uniform (every action)", "inferred = command",
+                        "zero, aware (max)", "zero, aware, held-out demos (mean)", "(max)", "aware estimate (max)",
+                        "demonstrator reward/step", "learned on aware", "learned on uniform"], summary),
+        "",
+        f"Targets: zero-probability share <= {TARGET_ZERO:.0%}: worst case {_pct(worst_zero)} "
+        f"({'meets' if worst_zero <= TARGET_ZERO else 'misses'}; on the demonstrations the model was built from it is 0 "
+        "by construction of the observed prior, so the held-out column is the test). Learned table finishes >= "
+        f"{TARGET_FINISH} at a reward per step >= the demonstrator's: {len(meets)}/{len(rows)} cases "
+        f"({'meets' if len(meets) == len(rows) else 'misses'}). Demonstration-aware estimate < {TARGET_SECONDS:.0f} s: "
+        f"worst {max(r['aware_seconds'] for r in rows):.2f} s "
+        f"({'meets' if max(r['aware_seconds'] for r in rows) < TARGET_SECONDS else 'misses'}).",
+        "",
+        "Per seed:",
+        "",
+        markdown_table(["seed", "demos", "steps", "zero, uniform", "zero, aware, held-out", "aware s",
+                        "demonstrator r/step", "aware r/step", "aware finish", "uniform r/step", "uniform finish"],
+                       per_seed),
+        "",
+        f"Machine load average (1 min) {load_before:.1f} before, {load_after:.1f} after (2 cores).",
+    ]
+    return "\n".join(lines)
