@@ -12,7 +12,8 @@ The fit block of ``results.json`` holds, for the uniform model with the command 
 with the inferred ones, and for the model the learners use with the assigned actions: the
 per-step log-likelihood of the demonstrated transitions, the share with probability 0 (under
 the assigned action, and under every action), and the held-out TV on the visited pairs
-(fresh rollouts from the visited continuous states) beside the uniform held-out TV.
+(fresh rollouts from the visited continuous states) beside the uniform held-out TV;
+``--holdout-pairs 0`` skips those rollouts as it skips the uniform ones.
 """
 
 from __future__ import annotations
