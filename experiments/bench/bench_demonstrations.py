@@ -43,7 +43,7 @@ def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, e
     import sim
     from abstraction.evaluation import measure_episodes
     from abstraction.fit import demonstration_fit, infer_actions, outcome_probabilities
-    from experiments.race_methods import Context
+    from experiments.registry import Context
 
     trajs = sim.drive(cenv, driver, episodes=n, seed=1000 * seed)
     held = sim.drive(cenv, driver, episodes=HELD_OUT, seed=1000 * seed + 500)
@@ -97,8 +97,8 @@ def run(quick: bool = False) -> str:
     import abstraction
     import sim
     from experiments.output import markdown_table
-    from experiments.race_job import RaceConfig
-    from experiments.race_methods import method
+    from experiments.mujoco.job import RaceConfig
+    from experiments.registry import method
     from sim.controllers import CenterlineDriver
 
     seeds, episodes = (SEEDS[:2], 5) if quick else (SEEDS, EPISODES)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from experiments.cli import main
-from experiments.race_fit import action_rule
+from experiments.mujoco.demonstration_fit import action_rule
 
 
 def _race(tmp_path, *extra):
