@@ -149,11 +149,9 @@ def demonstration_model(
     if cache_dir is not None:
         directory = model_cache.default_cache_dir() if cache_dir == "default" else Path(cache_dir)
         path = model_cache.cache_path(directory, f"{report.track}-demonstrations", key)
-        loaded = model_cache.load_npz(path)
-        if loaded is not None:
-            arrays, meta = loaded
-            P = model_cache.unpack_csr(arrays, "P")
-            assigned = InferredActions(arrays["actions"], arrays["explained"], float(meta["agreement"]))
+        cached = _load_cached(path, SA, 2 * S + 1, steps.size)
+        if cached is not None:
+            P, assigned, meta = cached
             return _finish(domain, P, steps, assigned, meta, time.perf_counter() - t0, True, path)
 
     P_u = outcome_probabilities(domain.dynamics)
@@ -174,9 +172,38 @@ def demonstration_model(
             "observed_weight": float(observed_weight), "action_rule": actions, "agreement": assigned.agreement,
             "key": key}
     if path is not None:
-        model_cache.save_npz(path, {**model_cache.pack_csr("P", P), "actions": assigned.actions,
-                                    "explained": assigned.explained}, meta)
+        try:
+            model_cache.save_npz(path, {**model_cache.pack_csr("P", P), "actions": assigned.actions,
+                                        "explained": assigned.explained}, meta)
+        except OSError as exc:  # a full or read-only disk loses the cache entry, not the model in hand
+            model_cache.log.warning("notice: could not store the model cache %s (%s); continuing without it",
+                                    path, exc.strerror or exc)
+            path = None
     return _finish(domain, P, steps, assigned, meta, time.perf_counter() - t0, False, path)
+
+
+def _load_cached(path: Path, n_rows: int, n_cols: int, n_steps: int):
+    """``(P, assigned actions, meta)`` from the cache, or None (missing, another version, or
+    corrupt: moved aside with a notice, then recomputed)."""
+    loaded = model_cache.load_npz(path)
+    if loaded is None:
+        return None
+    arrays, meta = loaded
+    try:
+        model_cache.check_csr(arrays, "P", (n_rows, n_cols), stochastic=True)
+        actions, explained = arrays["actions"], arrays["explained"]
+        if actions.shape != (n_steps,) or explained.shape != (n_steps,) or np.any((actions < 0) | (actions >= N_ACTIONS)):
+            raise model_cache.CorruptCache(f"actions/explained are not {n_steps} steps of actions 0..{N_ACTIONS - 1}")
+        assigned = InferredActions(actions.astype(np.int64), explained.astype(bool), float(meta["agreement"]))
+        for name in ("states", "pairs", "rollouts", "rollouts_per_pair", "observed_weight", "action_rule"):
+            meta[name]
+    except model_cache.CorruptCache as exc:
+        model_cache.quarantine(path, str(exc))
+        return None
+    except (KeyError, TypeError, ValueError) as exc:
+        model_cache.quarantine(path, f"incomplete: {type(exc).__name__} {exc}")
+        return None
+    return model_cache.unpack_csr(arrays, "P"), assigned, meta
 
 
 def _finish(domain: RacetrackDomain, P: sp.csr_matrix, steps: DemonstratedSteps, assigned: InferredActions,

@@ -130,3 +130,13 @@ def test_demonstration_model_rejects_bad_options(tiny):
         demonstrated_steps([trajs[0].__class__(**{**trajs[0].__dict__, "states": trajs[0].states[:1],
                                                    "commands": trajs[0].commands[:0], "rewards": trajs[0].rewards[:0]})],
                            abstraction.Discretizer.for_env(env))
+
+
+def test_a_corrupt_demonstration_model_cache_is_recomputed(tiny, tmp_path):
+    env, report, trajs, _ = tiny
+    _, rep = demonstration_model(env, report.domain, report, trajs, rollouts=5, cache_dir=tmp_path)
+    rep.cache_path.write_bytes(rep.cache_path.read_bytes()[:100])  # truncated
+    again, rep2 = demonstration_model(env, report.domain, report, trajs, rollouts=5, cache_dir=tmp_path)
+    assert not rep2.cached and rep2.cache_path.is_file()
+    np.testing.assert_array_equal(rep2.actions, rep.actions)
+    assert list(tmp_path.glob("*.corrupt"))
