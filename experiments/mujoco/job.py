@@ -7,7 +7,9 @@ Stages (each with a progress bar; a summary table at the end):
    (``abstraction.estimate_model``);
 3. the expert: the optimal policy of the estimated model under the true weights
    (5, 0, 200), driven in MuJoCo as a table policy to record ``demos`` demonstrations
-   (or recorded ones from a file), discretised into (state, action) pairs;
+   (or recorded ones from a file), discretised into (state, action) pairs, with the
+   learners' model (demonstration-aware by default) and how the models explain the
+   demonstrations (``experiments.mujoco.demonstration_fit``);
 4. learn with the chosen method, and with Monte Carlo MMP for comparison;
 5. race: drive the expert, the learned policy and MC-MMP's policy for ``episodes``
    seeded episodes each (the same seeds for all: common random numbers);
@@ -35,6 +37,7 @@ from abstraction.diagnosis import on_policy_model
 from abstraction.evaluation import EpisodeFigures, greedy, measure_episodes, predict_episode
 from experiments.output import atomic_write_text, stamp
 from experiments import registry
+from experiments.mujoco.demonstration_fit import ACTIONS, MODELS, demonstration_stage
 from experiments.preflight import check_input_file, check_output_dir, check_output_file
 from experiments.registry import Context, method as find_method
 from learning.domains.racetrack import TRUE_WEIGHTS
@@ -64,6 +67,8 @@ class RaceConfig:
     rerun: Path | None = None  # default runs/race.rrd (results.json beside it)
     policy_mode: str = "greedy"
     holdout_pairs: int = 1000
+    model: str = "demonstrations"  # the learners' model: "demonstrations" (demonstration-aware) or "uniform"
+    actions: str = "auto"  # demonstrated actions: "auto", "inferred" or "command" (see demonstration_fit)
     compare: bool = True  # also race Monte Carlo MMP
     force_size: bool = False  # skip the memory guard before the estimate
 
@@ -86,6 +91,10 @@ class RaceConfig:
             raise ValueError(f"--holdout-pairs must be >= 0, got {self.holdout_pairs}")
         if self.demonstrations is not None:
             check_input_file(self.demonstrations, "--demonstrations")
+        if self.model not in MODELS:
+            raise ValueError(f"--model must be one of {MODELS}, got {self.model!r}")
+        if self.actions not in ACTIONS:
+            raise ValueError(f"--actions must be one of {ACTIONS}, got {self.actions!r}")
         find_method(self.method)  # unknown names fail before any work
         # outputs are proved writable now, not after the estimate, the learning and the race
         check_output_file(self.rrd_path, "--rerun")
@@ -256,9 +265,12 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
         recorder = sim.Recorder(rrd, env.world)
         try:
             shown = _demonstrate(cfg, env, disc, mdp, loaded, recorder, stages)
+            with stages.stage("demonstrations: model, fit", 1):
+                learn_mdp, domain, shown.pairs, results["demonstration_fit"] = demonstration_stage(
+                    cfg, env, disc, report, shown.trajectories)
             results["demonstrations"] = shown.summary()
             runs = [PolicyRun("expert", shown.expert),
-                    *_learn(cfg, chosen, mdp, shown, Context(shown.expert, report.domain.coordinates), stages)]
+                    *_learn(cfg, chosen, learn_mdp, shown, Context(shown.expert, domain.coordinates), stages)]
             _race(cfg, env, disc, runs, recorder, stages)
             recorder.close()
         except BaseException:
@@ -268,7 +280,7 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
         with stages.stage("check model vs MuJoCo", len(runs)) as st:
             expert_rps = None
             for run in runs:
-                results[run.slot] = _evaluate(cfg, env, report.domain, run, expert_rps)
+                results[run.slot] = _evaluate(cfg, env, domain, run, expert_rps)
                 expert_rps = expert_rps or results["expert"]["reward_per_step"]
                 st.advance()
     if cfg.compare and chosen.key == COMPARED:
