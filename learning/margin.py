@@ -27,17 +27,18 @@ of Eq. 17 is convex too, so J is a difference of convex functions; DCA linearise
 current u (its gradient is the counts of the current best expert-consistent policy),
 minimises the convex majoriser and repeats, so J falls monotonically.
 
-rho is not a scale guess left to the user: :func:`fit` follows the path rho = 1, 0.1, ...,
-1e-6 (warm-started, cutting planes shared) and keeps the rho whose greedy policy agrees
-best with the demonstrated actions (never one whose reward ties the demonstrated actions,
-such as w = 0, while another rho gives a non-degenerate one), preferring the larger rho on
-ties; it stops early once
-every demonstrated action is reproduced.
+rho is not a scale guess left to the user: :func:`fit` follows the path rho = 1, 1e-2,
+1e-4, 1e-6 (warm-started, cutting planes shared, DCA run from several starts, see
+:func:`_starts`) and keeps the rho whose greedy policy agrees best with the demonstrated
+actions (never one whose reward ties the demonstrated actions, such as w = 0, while
+another rho gives a non-degenerate one), preferring the larger rho on ties; it stops early
+once every demonstrated action is reproduced or the hinge is zero.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import weakref
+from dataclasses import dataclass, field, replace
 
 import clarabel
 import numpy as np
@@ -49,7 +50,8 @@ from .planning import Plan, solve
 from .trust import q_agreement
 
 EXPERT_SETS = ("monte-carlo", "hard")
-RHO_PATH = tuple(10.0 ** -np.arange(0, 7))
+RHO_PATH = tuple(10.0 ** -np.arange(0, 7, 2))
+_MULTI_START_FEATURES = 8
 
 
 @dataclass
@@ -239,33 +241,91 @@ def _start(prob: MarginProblem) -> tuple:
     return phi, 0.0
 
 
+def _starts(prob: MarginProblem) -> list[tuple]:
+    """DCA's starting linearisations of the expert side at u = 0.
+
+    J is not convex for the hard set, and DCA stops at the stationary point of the basin it
+    starts in. At u = 0 every expert-consistent policy is optimal, so V_E's subgradients
+    there are the counts of all of them; a single one (the uniform continuation) can leave
+    a rarely reached feature (a finish line past the demonstrated steps) with no gradient.
+    Besides it, the best expert-consistent policy for each reward +-e_i (each feature's
+    extreme continuation) is a start, for up to ``_MULTI_START_FEATURES`` features; the fit
+    keeps whichever agrees best with the demonstrations.
+    """
+    starts = [_start(prob)]
+    k = prob.mdp.n_features
+    if prob.expert_set == "monte-carlo" or k > _MULTI_START_FEATURES:
+        return starts
+    for i in range(k):
+        for sign in (1.0, -1.0):
+            e = np.zeros(k)
+            e[i] = sign
+            _, v, c = prob.expert(e)
+            if not any(np.allclose(v, w, rtol=0.0, atol=1e-9) for w, _ in starts):
+                starts.append((v, c))
+    return starts
+
+
 def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca: int = 20) -> Fit:
-    """Minimise J along the rho path (or at the given ``rho``) and pick rho by action agreement."""
+    """Minimise J along the rho path (or at the given ``rho``) and pick rho by action agreement.
+
+    The path is followed once from each of :func:`_starts`, each with its own cutting planes
+    and warm starts (policy iteration keeps the incumbent action on ties, so shared state
+    would carry one basin's tie-breaking into another), and the fit whose greedy policy
+    agrees best with the demonstrated actions (then the lower J) is returned. J alone is no
+    guide across basins: a reward that steers both policies off the demonstrated states,
+    where the margin is zero, can reach a lower J.
+    """
     path_rhos = (float(rho),) if rho is not None else tuple(float(r) for r in rhos)
     if any(r <= 0 for r in path_rhos):
         raise ValueError(f"rho must be > 0, got {path_rhos}")
+    best, plans = None, 0
+    for lin in _starts(prob):
+        run = replace(prob, plans=0, phis=[], margins=[], idle=[], _aug=None, _exp=None, _aug_at=None)
+        if hasattr(prob, "_max_agree"):
+            run._max_agree = prob._max_agree
+        one = _fit_path(run, lin, path_rhos, max_dca)
+        plans += one.plans
+        chosen = next(p for p in one.path if p["rho"] == one.rho)
+        # agreement already shares tied actions evenly; only w = 0 is ruled out here
+        key = (not np.any(one.u), -round(chosen["agreement"], 12), chosen["objective"])
+        if best is None or key < best[0]:
+            best = (key, one)
+        if not key[0] and chosen["agreement"] >= _max_agreement(run) - 1e-12:
+            prob._max_agree = run._max_agree
+            break
+        prob._max_agree = run._max_agree
+    out = best[1]
+    prob.plans += plans
+    out.plans = prob.plans
+    return out
+
+
+def _fit_path(prob: MarginProblem, lin: tuple, path_rhos: tuple, max_dca: int) -> Fit:
+    """One DCA path from the start linearisation ``lin``; stops early once the hinge is zero
+    (the demonstrated actions win by their margin: a smaller rho only rescales u) or every
+    demonstrated action is reproduced."""
     k = prob.mdp.n_features
     f0, phi0, m0 = prob.augmented(np.zeros(k))
     prob._add_cut(phi0, m0)
-    # first point: the convex step from u = 0 with the unbiased start linearisation
-    u, _ = _convex_step(prob, np.zeros(k), path_rhos[0], _start(prob), 50)
+    u, _ = _convex_step(prob, np.zeros(k), path_rhos[0], lin, 50)
     best = None
     path = []
     history: list[float] = []
-    s, a = None, None
     for r in path_rhos:
         u, hist, ok = minimise(prob, u, r, max_dca=max_dca)
         history.extend(hist)
         greedy = solve(prob.mdp, prob.reward(u))
         prob.plans += 1
         agree, ties = q_agreement(prob.mdp, prob.demos, greedy.Q)
+        hinge = hist[-1] - 0.5 * r * float(u @ u)
         path.append({"rho": r, "objective": hist[-1], "agreement": agree, "ties": ties, "converged": ok})
         # a reward that ties the demonstrated states' actions (w = 0 the extreme) singles out no
         # policy: it is only kept if every rho gives one
         tied = ties > 0.5 or not np.any(u)
         if best is None or (best[4] and not tied) or (best[4] == tied and agree > best[0] + 1e-12):
             best = (agree, r, u.copy(), ok, tied)
-        if agree >= _max_agreement(prob) - 1e-12:
+        if agree >= _max_agreement(prob) - 1e-12 or (hinge <= prob.tol and not tied):
             break
     agree, r, u, ok, _ = best
     return Fit(w=u / prob.scale, u=u, rho=r, history=history, converged=ok, path=path, plans=prob.plans)
@@ -286,6 +346,9 @@ def _max_agreement(prob: MarginProblem) -> float:
     return prob._max_agree
 
 
+_SCALES: "weakref.WeakKeyDictionary[MDP, np.ndarray]" = weakref.WeakKeyDictionary()
+
+
 def feature_scale(mdp: MDP) -> np.ndarray:
     """s (k,): the largest per-step frequency |F_i mu| / H any policy reaches, per feature.
 
@@ -295,6 +358,11 @@ def feature_scale(mdp: MDP) -> np.ndarray:
     plans. A feature no policy can reach falls back to max |f_i|; ValueError if every
     feature is zero (no reward to learn).
     """
+    # an MDP is immutable, so its scale is kept for the runs that share it (the seeds and
+    # demonstration counts of a reproduction)
+    cached = _SCALES.get(mdp)
+    if cached is not None:
+        return cached.copy()
     from .planning import solve_many
 
     F = mdp.F.toarray() if mdp.n_states * mdp.n_actions * mdp.n_features <= 5e7 else None
@@ -308,4 +376,6 @@ def feature_scale(mdp: MDP) -> np.ndarray:
     for G in signs:
         _, V = solve_many(mdp, G)
         best = np.maximum(best, np.abs(V @ mdp.initial) * (1.0 - mdp.gamma))
-    return np.where(best > 1e-12 * np.maximum(peak, 1e-300), best, np.where(peak > 0, peak, 1.0))
+    out = np.where(best > 1e-12 * np.maximum(peak, 1e-300), best, np.where(peak > 0, peak, 1.0))
+    _SCALES[mdp] = out
+    return out.copy()
