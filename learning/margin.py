@@ -279,12 +279,20 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
     path_rhos = (float(rho),) if rho is not None else tuple(float(r) for r in rhos)
     if any(r <= 0 for r in path_rhos):
         raise ValueError(f"rho must be > 0, got {path_rhos}")
-    best, plans = None, 0
+    best, plans, firsts = None, 0, []
+    k = prob.mdp.n_features
     for lin in _starts(prob):
         run = replace(prob, plans=0, phis=[], margins=[], idle=[], _aug=None, _exp=None, _aug_at=None)
         if hasattr(prob, "_max_agree"):
             run._max_agree = prob._max_agree
-        one = _fit_path(run, lin, path_rhos, max_dca)
+        f0, phi0, m0 = run.augmented(np.zeros(k))
+        run._add_cut(phi0, m0)
+        u0, _ = _convex_step(run, np.zeros(k), path_rhos[0], lin, 50)
+        if any(np.allclose(u0, v, rtol=1e-6, atol=1e-9) for v in firsts):
+            plans += run.plans  # the same first point as an earlier start: the same path
+            continue
+        firsts.append(u0)
+        one = _fit_path(run, u0, path_rhos, max_dca)
         plans += one.plans
         chosen = next(p for p in one.path if p["rho"] == one.rho)
         # agreement already shares tied actions evenly; only w = 0 is ruled out here
@@ -301,14 +309,10 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
     return out
 
 
-def _fit_path(prob: MarginProblem, lin: tuple, path_rhos: tuple, max_dca: int) -> Fit:
-    """One DCA path from the start linearisation ``lin``; stops early once the hinge is zero
+def _fit_path(prob: MarginProblem, u: np.ndarray, path_rhos: tuple, max_dca: int) -> Fit:
+    """One DCA path from the first point ``u``; stops early once the hinge is zero
     (the demonstrated actions win by their margin: a smaller rho only rescales u) or every
     demonstrated action is reproduced."""
-    k = prob.mdp.n_features
-    f0, phi0, m0 = prob.augmented(np.zeros(k))
-    prob._add_cut(phi0, m0)
-    u, _ = _convex_step(prob, np.zeros(k), path_rhos[0], lin, 50)
     best = None
     path = []
     history: list[float] = []
