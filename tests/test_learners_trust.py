@@ -135,3 +135,33 @@ def test_race_check_flags_a_table_that_does_not_finish():
     assert race_check({"finish_rate": 1.0, "reward_per_step": 12.0}, expert) == []
     reasons = race_check({"finish_rate": 0.0, "reward_per_step": 0.27}, expert)
     assert len(reasons) == 2 and "finishes 0%" in reasons[0] and "0.27" in reasons[1]
+
+
+def test_dca_restarts_never_lower_the_agreement_of_the_single_start(monkeypatch):
+    """The feature-direction starts can only replace the uniform start's fit by one that
+    agrees better with the demonstrations (or equally, at a lower J)."""
+    from learning.trust import q_agreement
+    from learning.planning import solve
+
+    for seed in range(4):
+        d, w, pE, demos = _demos(8, 4, seed, n=2, horizon=10)
+        multi = bootstrapped_mmp(d.mdp, demos)
+        with monkeypatch.context() as m:
+            m.setattr(margin, "_MULTI_START_FEATURES", 0)
+            single = bootstrapped_mmp(d.mdp, demos)
+        agree_multi, _ = q_agreement(d.mdp, demos, solve(d.mdp, multi.weights).Q)
+        agree_single, _ = q_agreement(d.mdp, demos, solve(d.mdp, single.weights).Q)
+        assert agree_multi >= agree_single - 1e-12
+        assert np.any(multi.weights)
+
+
+def test_dca_starts_cover_each_feature_direction():
+    d, w, pE, demos = _demos(8, 4, 0, n=2, horizon=10)
+    prob = margin.MarginProblem(mdp=d.mdp, demos=demos, l=deviation_cost(d.mdp, demos).reshape(-1),
+                                expert_set="hard", scale=margin.feature_scale(d.mdp),
+                                fixed=expert_fixed(d.mdp, demos))
+    starts = margin._starts(prob)
+    assert 2 <= len(starts) <= 1 + 2 * d.mdp.n_features
+    # every start is a subgradient of V_E at 0: the counts of a policy following the demonstrations
+    for v, c in starts:
+        assert v.shape == (d.mdp.n_features,) and c == 0.0 and np.all(v >= -1e-12)
