@@ -12,6 +12,24 @@ import tempfile
 from pathlib import Path
 
 
+def umask_mode(mode: int = 0o666) -> int:
+    """``mode`` with the process umask applied (what ``open()`` would give a new file)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mode & ~mask
+
+
+def publish(tmp: str | Path, path: str | Path) -> Path:
+    """Rename a finished temporary file to ``path`` with the umask's mode.
+
+    ``tempfile.mkstemp`` creates files readable by the owner only; an output should get
+    the mode any other new file of the user gets.
+    """
+    os.chmod(tmp, umask_mode())
+    os.replace(tmp, path)
+    return Path(path)
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; returns the path."""
     path = Path(path)
@@ -20,7 +38,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        os.replace(tmp, path)
+        publish(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -3,21 +3,30 @@
 Entity layout (positions in world metres, scalars in track units):
 
     /track/road, /track/walls, /track/start, /track/finish   static Boxes3D
-    /runs/<label>/<episode>/car                Transform3D, one row per decision step
-                                               (the reset state is step 0); the drawn
-                                               chassis turns to the direction of motion
-    /runs/<label>/<episode>/car/body           static Boxes3D, the car's shape
-    /runs/<label>/<episode>/trail              LineStrips3D, the path so far (physics frames)
+    /runs                                      static AnnotationContext: the five actions
+    /runs/<label>/<episode>/car                Transform3D at every physics step (the
+                                               reset state first); the drawn chassis
+                                               turns to the direction of motion
+    /runs/<label>/<episode>/car/body           static Boxes3D, the car, in the label's colour
+    /runs/<label>/<episode>/car/action         Points3D above the car, class id = the action
+    /runs/<label>/<episode>/trail              LineStrips3D, the path so far, the label's colour
+    /runs/<label>/<episode>/path               static LineStrips3D, the whole path (at episode end)
     /runs/<label>/<episode>/scalars/<name>     Scalars: vx, vy, speed, reward, return
-    /runs/<label>/<episode>/events             TextLog: wall_contact / finish
+    /runs/<label>/<episode>/action             StateChange: the action's name
+    /runs/<label>/<episode>/events             TextLog: wall_contact / finish, episode summary
+    /runs/<label>/<episode>/lookup             TextLog: the discrete state, cell and velocity
+                                               level the policy decided in, and its action
     /runs/<label>/<episode>/discrete/<name>    Scalars: cell (road cell index), action,
                                                state (when a discretiser is given)
+    /results/table                             TextDocument (Markdown): the results table
+    /results/weights/<label>                   BarChart: a learner's reward weights
 
-Timelines: ``step`` (decision step, a sequence) and ``sim_time`` (simulated seconds).
-The file carries a default blueprint: the 3D track view, the continuous time series
-(velocity, reward, return), the discrete ones (cell, action, state) and the event log.
-Open it with ``rerun runs/drive.rrd``.  The file is written to a temporary path and
-renamed into place by ``close()``, so a crashed run leaves no half-written ``.rrd``.
+Timelines: ``step`` (decision step, a sequence) and ``sim_time`` (simulated seconds,
+the default).  ``close()`` sends a blueprint made for the runs the file holds
+(``sim.recording_layout``): the 3D track, a comparison of the labels, per-label time
+series, the events and the results.  Open it with ``rerun runs/drive.rrd``.  The file
+is written to a temporary path and renamed into place by ``close()``, so a crashed run
+leaves no half-written ``.rrd``.
 """
 
 from __future__ import annotations
@@ -26,98 +35,146 @@ import os
 import tempfile
 import uuid
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 
+from .actions import ACTION_NAMES, velocity_levels
+from .files import publish
+from .recording_layout import RecordingContents, recording_blueprint, run_path
 from .world import World
 
 CAR_HALF_SIZE = (0.8, 0.55, 0.35)  # the chassis of models/car.xml, for display
 CAR_HEIGHT = 0.45
 
+# Colours of the labels the project uses; other labels take the palette in order.
+LABEL_COLOURS = {
+    "expert": (40, 170, 70),
+    "demonstration": (40, 120, 230),
+    "learned": (245, 150, 20),
+    "monte_carlo_mmp": (170, 70, 200),
+    "centerline": (240, 210, 40),
+}
+PALETTE = ((230, 60, 60), (30, 190, 190), (200, 200, 200), (140, 90, 40), (250, 120, 190), (120, 200, 60))
+ACTION_COLOURS = ((160, 160, 160), (230, 80, 60), (120, 40, 30), (60, 120, 230), (30, 50, 120))
+VX_COLOUR, VY_COLOUR = (90, 180, 250), (250, 110, 110)
 
-def default_blueprint() -> rrb.Blueprint:
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin="/", name="track"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="/runs", contents="+ /runs/**/scalars/**", name="velocity, reward, return"),
-                rrb.TimeSeriesView(origin="/runs", contents="+ /runs/**/discrete/**", name="discrete cell, action, state"),
-                rrb.TextLogView(origin="/runs", name="events"),
-                row_shares=[3, 2, 1],
-            ),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=True,
-    )
+
+def action_context() -> rr.AnnotationContext:
+    """Class descriptions of the five discrete actions (id, name, colour)."""
+    return rr.AnnotationContext([rr.ClassDescription(info=rr.AnnotationInfo(id=i, label=name, color=ACTION_COLOURS[i]))
+                                 for i, name in enumerate(ACTION_NAMES)])
 
 
 class RunLogger:
     """Logs one episode under ``/runs/<label>/<episode>`` (made by ``Recorder.begin_run``)."""
 
-    def __init__(self, recorder: "Recorder", path: str) -> None:
-        self.rec = recorder.rec
+    def __init__(self, recorder: "Recorder", label: str, episode: int, colour: tuple[int, int, int]) -> None:
+        self.recorder = recorder
         self.world = recorder.world
-        self.path = path
+        self.label, self.episode = label, int(episode)
+        self.path = run_path(label, episode)
+        self.colour = colour
         self.ret = 0.0
         self.heading = 0.0
         self.trail: list[np.ndarray] = []
-        self.rec.log(f"{path}/car/body", rr.Boxes3D(half_sizes=[CAR_HALF_SIZE], colors=[(220, 30, 30)], fill_mode="solid"), static=True)
+        self._decided: tuple | None = None  # (discrete state, cell, velocity level) of the last state logged
+        p = self.path
+        self._log(f"{p}/car/body", rr.Boxes3D(half_sizes=[CAR_HALF_SIZE], colors=[colour], fill_mode="solid"), static=True)
+        name = f"{label} {episode}"
+        for series, c in (("vx", VX_COLOUR), ("vy", VY_COLOUR), ("speed", colour), ("return", colour)):
+            self._log(f"{p}/scalars/{series}", rr.SeriesLines(colors=[c], names=[f"{name} {series}"]), static=True)
+        self._log(f"{p}/scalars/reward", rr.SeriesPoints(colors=[colour], names=[f"{name} reward"], marker_sizes=[3.0]),
+                     static=True)
+        for series in ("cell", "state", "action"):
+            self._log(f"{p}/discrete/{series}", rr.SeriesPoints(names=[f"{name} {series}"], marker_sizes=[2.0]),
+                         static=True)
+
+    def _log(self, entity: str, archetype, static: bool = False) -> None:
+        self.recorder.log(entity, archetype, static=static)
 
     def _metres(self, positions_cells: np.ndarray) -> np.ndarray:
         xy = np.atleast_2d(positions_cells)[:, :2] * self.world.cell_size
         return np.column_stack([xy, np.full(len(xy), CAR_HEIGHT)])
 
     def _time(self, step: int, sim_time: float) -> None:
-        self.rec.set_time("step", sequence=int(step))
-        self.rec.set_time("sim_time", duration=float(sim_time))
+        self.recorder.rec.set_time("step", sequence=int(step))
+        self.recorder.rec.set_time("sim_time", duration=float(sim_time))
+
+    def _pose(self, position_m: np.ndarray, velocity: np.ndarray) -> None:
+        if float(np.hypot(velocity[0], velocity[1])) > 0.1:  # no yaw joint: point the chassis along its motion
+            self.heading = float(np.arctan2(velocity[1], velocity[0]))
+        self._log(f"{self.path}/car", rr.Transform3D(
+            translation=position_m, rotation_axis_angle=rr.RotationAxisAngle(axis=(0.0, 0.0, 1.0), radians=self.heading)))
 
     def log_state(self, *, step: int, sim_time: float, state: np.ndarray, cell=None, discrete_state: int | None = None) -> None:
         """The car pose and velocity scalars at a decision boundary."""
         self._time(step, sim_time)
         p = self._metres(state[:2])[0]
         self.trail.append(p[None])
+        self._pose(p, state[2:])
         speed = float(np.hypot(state[2], state[3]))
-        if speed > 0.1:  # the car has no yaw joint: point the drawn chassis along its motion
-            self.heading = float(np.arctan2(state[3], state[2]))
-        self.rec.log(f"{self.path}/car", rr.Transform3D(
-            translation=p, rotation_axis_angle=rr.RotationAxisAngle(axis=(0.0, 0.0, 1.0), radians=self.heading)))
-        self.rec.log(f"{self.path}/scalars/vx", rr.Scalars(float(state[2])))
-        self.rec.log(f"{self.path}/scalars/vy", rr.Scalars(float(state[3])))
-        self.rec.log(f"{self.path}/scalars/speed", rr.Scalars(speed))
-        if cell is not None and self.world.track.is_road(*cell):
-            self.rec.log(f"{self.path}/discrete/cell", rr.Scalars(float(self.world.track.cell_index(tuple(cell)))))
+        self._log(f"{self.path}/scalars/vx", rr.Scalars(float(state[2])))
+        self._log(f"{self.path}/scalars/vy", rr.Scalars(float(state[3])))
+        self._log(f"{self.path}/scalars/speed", rr.Scalars(speed))
+        on_road = cell is not None and self.world.track.is_road(*cell)
+        if on_road:
+            self._log(f"{self.path}/discrete/cell", rr.Scalars(float(self.world.track.cell_index(tuple(cell)))))
         if discrete_state is not None and discrete_state >= 0:
-            self.rec.log(f"{self.path}/discrete/state", rr.Scalars(float(discrete_state)))
+            self._log(f"{self.path}/discrete/state", rr.Scalars(float(discrete_state)))
+        level = velocity_levels(np.asarray(state[2:4]))
+        self._decided = (discrete_state if discrete_state is not None and discrete_state >= 0 else None,
+                         tuple(int(c) for c in cell) if cell is not None else None, (int(level[0]), int(level[1])))
 
     def log_step(self, *, step: int, sim_time: float, state: np.ndarray, reward: float, events=(),
                  frames: np.ndarray | None = None, frame_times: np.ndarray | None = None, cell=None,
                  action: int | None = None, discrete_state: int | None = None) -> None:
-        """One decision step: the action taken, its physics frames, reward and events.
+        """One decision step: the action taken, the car at each physics frame, reward and events.
 
-        The action is logged at the time of the step it led to (``step``), as are the
-        reward and the events of that step.
+        The action is logged at the start of the step (where the policy looked it up),
+        the frames at their own simulated times, and the reward, the events and the
+        state reached at the end of the step (``step``).
         """
+        decided = self._decided
+        if action is not None:
+            a = int(action)
+            self._log(f"{self.path}/action", rr.StateChange(state=[ACTION_NAMES[a]]))
+            self._log(f"{self.path}/car/action", rr.Points3D([(0.0, 0.0, 1.0)], class_ids=[a], radii=[0.45]))
+            if decided is not None and decided[0] is not None:
+                state_text, cell_text, level = decided
+                self._log(f"{self.path}/lookup", rr.TextLog(
+                    f"state {state_text} (cell {cell_text}, velocity level {level}) -> {ACTION_NAMES[a]}", level="DEBUG"))
         if frames is not None and len(frames):
-            self.trail.append(self._metres(frames))
+            frames = np.asarray(frames)
+            metres = self._metres(frames)
+            times = np.asarray(frame_times) if frame_times is not None and len(frame_times) == len(frames) else None
+            # The pose at every physics step: the car moves smoothly on the sim_time timeline.
+            for k in range(len(frames) - 1):
+                if times is not None:
+                    self.recorder.rec.set_time("sim_time", duration=float(times[k]))
+                self._pose(metres[k], frames[k, 2:])
+            self.trail.append(metres)
         self.log_state(step=step, sim_time=sim_time, state=state, cell=cell, discrete_state=discrete_state)
         self.ret += float(reward)
-        self.rec.log(f"{self.path}/scalars/reward", rr.Scalars(float(reward)))
-        self.rec.log(f"{self.path}/scalars/return", rr.Scalars(self.ret))
-        self.rec.log(f"{self.path}/trail", rr.LineStrips3D([np.concatenate(self.trail)], colors=[(250, 200, 40)]))
+        self._log(f"{self.path}/scalars/reward", rr.Scalars(float(reward)))
+        self._log(f"{self.path}/scalars/return", rr.Scalars(self.ret))
+        self._log(f"{self.path}/trail", rr.LineStrips3D([np.concatenate(self.trail)], colors=[self.colour], radii=[0.15]))
         if action is not None:
-            self.rec.log(f"{self.path}/discrete/action", rr.Scalars(float(action)))
+            self._log(f"{self.path}/discrete/action", rr.Scalars(float(action)))
         if events:
             level = "WARN" if "wall_contact" in events else "INFO"
-            self.rec.log(f"{self.path}/events", rr.TextLog(", ".join(events), level=level))
+            self._log(f"{self.path}/events", rr.TextLog(", ".join(events), level=level))
 
     def end(self, trajectory=None) -> None:
-        """Close the episode (logs a summary line)."""
+        """Close the episode: the whole path as a static line (visible at any time) and a summary."""
+        if self.trail:
+            self._log(f"{self.path}/path", rr.LineStrips3D([np.concatenate(self.trail)], colors=[self.colour], radii=[0.12]),
+                      static=True)
         if trajectory is not None:
-            text = (f"{'finished' if trajectory.finished else 'not finished'} after {trajectory.steps} steps, "
-                    f"return {trajectory.total_reward:g}, {trajectory.wall_contacts} wall contacts")
-            self.rec.log(f"{self.path}/events", rr.TextLog(text, level="INFO"))
+            text = (f"{self.label} {self.episode}: {'finished' if trajectory.finished else 'not finished'} after "
+                    f"{trajectory.steps} steps, return {trajectory.total_reward:g}, {trajectory.wall_contacts} wall contacts")
+            self._log(f"{self.path}/events", rr.TextLog(text, level="INFO"))
 
 
 class Recorder:
@@ -135,12 +192,28 @@ class Recorder:
         os.close(fd)
         self._tmp = Path(tmp)
         self.rec = rr.RecordingStream(application_id, recording_id=recording_id or str(uuid.uuid4()))
-        self.rec.save(self._tmp, default_blueprint=default_blueprint())
+        self.rec.save(self._tmp)
         self.world: World | None = None
         self.runs: list[str] = []
+        self.contents = RecordingContents()
+        self._colours: dict[str, tuple[int, int, int]] = {}
         self._closed = False
+        self.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self.log("/runs", action_context(), static=True)
         if world is not None:
             self.log_track(world)
+
+    def log(self, entity: str, archetype, *, static: bool = False) -> None:
+        """``rr.log`` on this recording, noting the entity for the blueprint."""
+        self.rec.log(entity, archetype, static=static)
+        self.contents.logged.add(entity)
+
+    def colour(self, label: str) -> tuple[int, int, int]:
+        """The label's colour (fixed for the project's labels, else the next of the palette)."""
+        if label not in self._colours:
+            others = [c for l, c in self._colours.items() if l not in LABEL_COLOURS]
+            self._colours[label] = LABEL_COLOURS.get(label, PALETTE[len(others) % len(PALETTE)])
+        return self._colours[label]
 
     def log_track(self, world: World) -> None:
         """The track as static boxes (once per recording)."""
@@ -150,39 +223,66 @@ class Recorder:
             return
         self.world = world
         cs = world.cell_size
+        t = world.track
+        self.contents.track_centre = (t.width * cs / 2, t.height * cs / 2)
+        self.contents.track_size = (t.width * cs, t.height * cs)
 
         def boxes(items, color):
             return rr.Boxes3D(centers=[b.centre for b in items], half_sizes=[b.half_size for b in items],
                               colors=[color], fill_mode="solid")
 
-        self.rec.log("/track/road", boxes(world.tiles, (90, 90, 100)), static=True)
-        self.rec.log("/track/walls", boxes(world.walls, (190, 50, 40)), static=True)
+        self.log("/track/road", boxes(world.tiles, (90, 90, 100)), static=True)
+        self.log("/track/walls", boxes(world.walls, (190, 50, 40)), static=True)
         for kind, cells, color in (("start", world.track.start_cells, (30, 200, 60)),
                                    ("finish", world.track.finish_cells, (240, 240, 240))):
             centres = [((x + 0.5) * cs, (y + 0.5) * cs, 0.03) for x, y in cells]
-            self.rec.log(f"/track/{kind}", rr.Boxes3D(centers=centres, half_sizes=[(cs / 2, cs / 2, 0.02)],
+            self.log(f"/track/{kind}", rr.Boxes3D(centers=centres, half_sizes=[(cs / 2, cs / 2, 0.02)],
                                                       colors=[color], fill_mode="solid"), static=True)
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ValueError("the recording is closed")
 
     def begin_run(self, label: str, episode: int) -> RunLogger:
         """Start logging episode ``episode`` of run ``label`` (``/runs/<label>/<episode>``)."""
         if self.world is None:
             raise ValueError("log_track(world) must come before the first run")
-        if self._closed:
-            raise ValueError("the recording is closed")
+        self._check_open()
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in label) or "run"
-        path = f"/runs/{safe}/{int(episode)}"
-        self.runs.append(path)
-        return RunLogger(self, path)
+        logger = RunLogger(self, safe, episode, self.colour(safe))
+        self.runs.append(logger.path)
+        self.contents.runs.setdefault(safe, []).append(int(episode))
+        return logger
+
+    def log_table(self, markdown: str) -> None:
+        """The results table (Markdown) as ``/results/table``."""
+        self._check_open()
+        self.log("/results/table", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def log_weights(self, label: str, weights: Sequence[float], names: Sequence[str] | None = None) -> None:
+        """A learner's reward weights as a bar chart ``/results/weights/<label>`` (names in the series)."""
+        self._check_open()
+        values = np.asarray(weights, dtype=np.float64).ravel()
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"weights of {label!r} are not finite: {values}")
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in label) or "weights"
+        self.log(f"/results/weights/{safe}", rr.BarChart(values, color=self.colour(safe)), static=True)
+        if names is not None and len(names) != len(values):
+            raise ValueError(f"{len(names)} weight names for {len(values)} weights")
+
+    def blueprint(self):
+        """The blueprint ``close()`` sends (see ``sim.recording_layout``)."""
+        return recording_blueprint(self.contents)
 
     def close(self) -> Path:
-        """Flush, finish the file and move it to ``path``."""
+        """Send the blueprint, flush, finish the file and move it to ``path``."""
         if self._closed:
             return self.path
         self._closed = True
+        self.rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
         self.rec.flush()
         self.rec.disconnect()  # finishes the file sink (footer included)
-        os.replace(self._tmp, self.path)
-        return self.path
+        return publish(self._tmp, self.path)
 
     def abort(self) -> None:
         """Drop the recording (no file at ``path``)."""

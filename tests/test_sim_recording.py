@@ -86,15 +86,19 @@ def test_recording_reads_back_with_expected_entities(env, tmp_path):
         for t in trajs:
             base = f"/runs/{label}/{t.episode}"
             pose = chunks[f"{base}/car"]
-            # One pose row per decision step, plus the reset state (step 0).
-            assert sum(c.num_rows for c in pose) == t.steps + 1
+            # One pose row per physics step, plus the reset state.
+            assert sum(c.num_rows for c in pose) == t.steps * env.world.substeps + 1
             assert all({"step", "sim_time"} <= set(c.timeline_names) for c in pose)
+            times = np.concatenate([c.to_record_batch().column("sim_time").to_numpy() for c in pose])
+            assert len(np.unique(times)) == len(times)  # each frame at its own simulated time
             schema = pose[0].to_record_batch().schema
             assert "Transform3D:translation" in schema.names
             for name in ("vx", "vy", "speed", "reward", "return"):
                 assert f"{base}/scalars/{name}" in chunks, name
-            assert sum(c.num_rows for c in chunks[f"{base}/discrete/action"]) == t.steps
+            assert sum(c.num_rows for c in chunks[f"{base}/discrete/action"] if not c.is_static) == t.steps
             assert f"{base}/trail" in chunks
+    assert sum(c.num_rows for c in chunks["/runs/expert/0/action"]) == a[0].steps
+    assert "/runs/expert/0/lookup" not in chunks  # no discretiser: nothing was looked up
     reader = rrc.RrdReader(path)
     assert len(reader.blueprints()) == 1  # the default blueprint travels with the file
 
@@ -106,3 +110,48 @@ def test_aborted_recording_leaves_no_file(env, tmp_path):
             drive(env, Scripted([1]), episodes=1, seed=0, recorder=rec)
             raise RuntimeError("boom")
     assert not path.exists() and not list(tmp_path.glob(".*.tmp"))
+
+
+def _trail_colour(chunks, entity):
+    batch = chunks[entity][0].to_record_batch()
+    column = next(n for n in batch.schema.names if n.endswith(":colors"))
+    return batch.column(column).to_pylist()[0]
+
+
+def test_every_view_of_the_blueprint_shows_logged_entities(env, tmp_path):
+    from sim.recording_layout import matches, view_queries
+
+    path = tmp_path / "race.rrd"
+    disc = lambda obs: int(obs[0]) * 7 + int(obs[1])
+    with Recorder(path, env.world) as rec:
+        drive(env, Scripted([1, 0, 3]), episodes=2, seed=0, recorder=rec, label="expert", discretizer=disc)
+        drive(env, Scripted([3, 1]), episodes=1, seed=0, recorder=rec, label="learned", discretizer=disc)
+        rec.log_table("| policy | return |\n|---|---|\n| expert | 1 |")
+        rec.log_weights("learned", [5.0, 0.0, 200.0])
+    chunks = _chunks(path)
+    entities = set(chunks)
+    queries = view_queries(rec.blueprint())
+    kinds = {kind for _, kind, _ in queries}
+    assert {"Spatial3DView", "TimeSeriesView", "TextLogView", "StateTimelineView", "TextDocumentView",
+            "BarChartView"} <= kinds
+    for name, kind, exprs in queries:
+        for expr in exprs:
+            rule = expr.lstrip("+- ")
+            # Rerun's entity filters take `**` only as a trailing `/**`
+            assert "*" not in rule.removesuffix("/**"), (name, expr)
+        shown = {e for e in entities if any(matches(x, e) for x in exprs if x.startswith("+"))}
+        assert shown, f"view {name!r} ({kind}) matches no logged entity: {exprs}"
+        if kind == "TimeSeriesView":
+            assert all(any("Scalars:scalars" in c.to_record_batch().schema.names for c in chunks[e])
+                       for e in shown if not e.startswith("/track")), name
+    assert "/runs/learned/0/lookup" in entities
+    assert _trail_colour(chunks, "/runs/expert/0/trail") != _trail_colour(chunks, "/runs/learned/0/trail")
+
+
+def test_filter_rules():
+    from sim.recording_layout import matches
+
+    assert matches("+ /runs/**", "/runs/a/0") and matches("+ /runs/**", "/runs")
+    assert not matches("+ /runs/**/scalars/**", "/runs/a/0/scalars/vx")  # not a Rerun filter
+    assert matches("+ /runs/a/0/scalars/vx", "/runs/a/0/scalars/vx")
+    assert not matches("+ /runs/a/0/scalars", "/runs/a/0/scalars/vx")
