@@ -19,8 +19,6 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from sim.files import publish
-
 FORMAT = "apprentice.model/2"  # bumped whenever the stored arrays change
 
 
@@ -59,7 +57,7 @@ def save_npz(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str, An
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(buf.getvalue())
-        publish(tmp, path)
+        os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

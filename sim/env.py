@@ -19,6 +19,7 @@ a finish cell (``start="random"``, racetrack-2's random start in section 7.5).
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -31,7 +32,7 @@ from .actions import CONTINUOUS_SCALE, N_ACTIONS, target_levels, velocity_levels
 from .errors import SimulationError
 from .physics import CarPhysics, SlipModel
 from .rollout import validate_states
-from .world import CELL_SIZE, DECISION_PERIOD, SUBSTEPS, World, build_track
+from .world import CELL_SIZE, DECISION_PERIOD, FOLLOW_CAMERA, OFFSCREEN_SIZE, SUBSTEPS, World, build_track
 
 STEP_REWARD = 5.0
 WALL_REWARD = 0.0
@@ -42,25 +43,40 @@ MAX_STEPS = 200
 VELOCITY_BOUND = 4.0
 
 
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 class RacetrackEnv(gym.Env):
     """A car on a racetrack map, simulated by MuJoCo (see the module docstring)."""
 
-    metadata = {"render_modes": []}
+    # "human" (MuJoCo's passive viewer) only where there is a display to open it on.
+    metadata = {"render_modes": ["rgb_array", *(["human"] if _has_display() else [])],
+                "render_fps": round(1.0 / DECISION_PERIOD)}
 
     def __init__(
         self,
         track: Track | str = "racetrack-1",
         *,
         action_mode: str = "discrete",
-        max_steps: int = MAX_STEPS,
+        max_steps: int | None = MAX_STEPS,
         cell_size: float = CELL_SIZE,
         decision_period: float = DECISION_PERIOD,
         substeps: int = SUBSTEPS,
         slip: SlipModel | None = None,
         world: World | None = None,
         start: str = "fixed",
+        render_mode: str | None = None,
+        camera: str = FOLLOW_CAMERA,
+        width: int = 640,
+        height: int = 480,
     ) -> None:
         super().__init__()
+        if render_mode == "human" and not _has_display():
+            raise ValueError("render_mode='human' needs a display (DISPLAY is not set); use 'rgb_array' "
+                             "(e.g. with gymnasium's RecordVideo) instead")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if start not in ("fixed", "random"):
             raise ValueError(f"start must be 'fixed' or 'random', got {start!r}")
         self.start = start
@@ -73,9 +89,9 @@ class RacetrackEnv(gym.Env):
         if action_mode not in ("discrete", "continuous"):
             raise ValueError(f"action_mode must be 'discrete' or 'continuous', got {action_mode!r}")
         self.action_mode = action_mode
-        if max_steps < 1:
-            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-        self.max_steps = int(max_steps)
+        if max_steps is not None and max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1 or None (no limit of its own), got {max_steps}")
+        self.max_steps = None if max_steps is None else int(max_steps)
         if action_mode == "discrete":
             self.action_space = gym.spaces.Discrete(N_ACTIONS)
         else:
@@ -90,6 +106,19 @@ class RacetrackEnv(gym.Env):
         self.data = mujoco.MjData(self.physics.model)
         self.steps = 0
         self.last_frames = np.empty((0, 4))  # physics frames of the last step, track units
+        self._ended = True  # no episode yet: step() needs a reset first
+        # Per instance: the decision period sets the frame rate.
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / world.decision_period))}
+        self.render_mode = render_mode
+        model = self.physics.model
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+            names = [model.camera(i).name for i in range(model.ncam)]
+            raise ValueError(f"camera {camera!r} is not in the world; it has {names}")
+        if not (0 < width <= OFFSCREEN_SIZE[0] and 0 < height <= OFFSCREEN_SIZE[1]):
+            raise ValueError(f"render size must be within {OFFSCREEN_SIZE[0]}x{OFFSCREEN_SIZE[1]}, got {width}x{height}")
+        self.camera, self.width, self.height = camera, int(width), int(height)
+        self._renderer = None
+        self._viewer = None
 
     # -- state -------------------------------------------------------------------------
     @property
@@ -109,10 +138,13 @@ class RacetrackEnv(gym.Env):
     def _obs(self) -> np.ndarray:
         return self.state.astype(np.float32)
 
-    def _info(self, events: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
+    def _info(self, events: tuple[str, ...] = (), *, target_level=None, grip_index: int = 0) -> dict[str, Any]:
+        """The same keys after reset and after every step (at reset: no event, the
+        current level as the target, full grip)."""
         s = self.state
         cell = self.geometry.cells_of_track(s[:2])
         level = velocity_levels(s[2:])
+        target = level if target_level is None else target_level
         return {
             "events": events,
             "wall_contact": "wall_contact" in events,
@@ -121,7 +153,10 @@ class RacetrackEnv(gym.Env):
             "velocity_level": (int(level[0]), int(level[1])),
             "step": self.steps,
             "sim_time": self.sim_time,
-            **extra,
+            "target_level": (int(target[0]), int(target[1])),
+            "grip_index": int(grip_index),
+            "grip": self.physics.grip(int(grip_index)),
+            "slip": int(grip_index) != 0,
         }
 
     # -- gymnasium API -----------------------------------------------------------------
@@ -147,9 +182,14 @@ class RacetrackEnv(gym.Env):
         mujoco.mj_forward(self.physics.model, self.data)
         self.steps = 0
         self.last_frames = state[None].copy()
+        self._ended = False
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), self._info()
 
     def step(self, action):
+        if self._ended:
+            raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
         start = self.state
         if self.action_mode == "discrete":
             try:
@@ -181,17 +221,57 @@ class RacetrackEnv(gym.Env):
         else:
             reward = STEP_REWARD
         terminated = result.finished
-        truncated = (not terminated) and self.steps >= self.max_steps
-        info = self._info(
-            events,
-            target_level=(int(target_level[0]), int(target_level[1])),
-            grip_index=grip_index,
-            grip=self.physics.grip(grip_index),
-            slip=grip_index != 0,
-        )
+        truncated = (not terminated) and self.max_steps is not None and self.steps >= self.max_steps
+        self._ended = bool(terminated or truncated)
+        info = self._info(events, target_level=target_level, grip_index=grip_index)
+        if self.render_mode == "human":
+            self.render()
         return obs, float(reward), bool(terminated), bool(truncated), info
 
+    # -- rendering ---------------------------------------------------------------------
+    def _image(self, qpos: np.ndarray) -> np.ndarray:
+        # The physics model drops the road and the ground; the world model has them
+        # (same joints, so the same qpos).
+        model = self.world.model
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
+            self._render_data = mujoco.MjData(model)
+        self._render_data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, self._render_data)
+        mujoco.mj_camlight(model, self._render_data)
+        self._renderer.update_scene(self._render_data, camera=self.camera)
+        return self._renderer.render()
+
+    def render(self):
+        """An ``(height, width, 3)`` uint8 image (``rgb_array``), or the viewer refreshed (``human``)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: pass render_mode='rgb_array' to gym.make or the env")
+            return None
+        if self.render_mode == "rgb_array":
+            return self._image(self.data.qpos)
+        if self._viewer is None:
+            import mujoco.viewer
+
+            self._viewer_data = mujoco.MjData(self.world.model)
+            self._viewer = mujoco.viewer.launch_passive(self.world.model, self._viewer_data)
+        with self._viewer.lock():
+            self._viewer_data.qpos[:] = self.data.qpos
+            self._viewer_data.qvel[:] = self.data.qvel
+            mujoco.mj_forward(self.world.model, self._viewer_data)
+        self._viewer.sync()
+        return None
+
+    def render_frames(self) -> list[np.ndarray]:
+        """Images of the car at every physics step of the last decision step (a smooth video)."""
+        return [self._image(self.geometry.state_to_metres(frame)[:2]) for frame in self.last_frames]
+
     def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
         stepper = getattr(self.physics, "_stepper", None)
         if stepper is not None:
             stepper.close()

@@ -6,6 +6,9 @@ so the map is closed), start and finish cells as sites, and the car of
 ``models/car.xml`` attached at the first start cell.  Only the walls and the car's
 bumper collide.
 
+Two cameras: ``follow`` tracks the car from behind and above, ``overview`` looks down
+on the whole map (``RacetrackEnv(render_mode="rgb_array", camera=...)`` renders either).
+
 The compiled world can be written as MJCF (``World.save_xml``) and opened with
 ``python -m mujoco.viewer --mjcf=world.xml``.
 """
@@ -44,6 +47,9 @@ WALL_RGBA = (0.75, 0.2, 0.15, 1.0)
 START_RGBA = (0.1, 0.8, 0.2, 0.6)
 FINISH_RGBA = (0.95, 0.95, 0.95, 0.8)
 GROUND_RGBA = (0.25, 0.5, 0.2, 1.0)
+FOLLOW_CAMERA = "follow"  # behind and above the car, moving with it
+OVERVIEW_CAMERA = "overview"  # fixed, the whole map from above
+OFFSCREEN_SIZE = (1280, 960)  # the largest image the env can render
 
 
 @dataclass(frozen=True)
@@ -232,7 +238,10 @@ def build_track(
     spec.stat.extent = max(track.width, track.height) * cs
 
     world = spec.worldbody
-    world.add_light(pos=[track.width * cs / 2, track.height * cs / 2, 40], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
+    # A directional sun lights the whole map evenly (a spot light at this height lights one patch).
+    world.add_light(pos=[track.width * cs / 2, track.height * cs / 2, 40], dir=[0.3, 0.4, -1], diffuse=[0.7, 0.7, 0.7],
+                    type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False)
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     world.add_geom(
         name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[track.width * cs, track.height * cs, 0.1],
         pos=[track.width * cs / 2, track.height * cs / 2, 0], rgba=GROUND_RGBA, contype=0, conaffinity=0,
@@ -257,6 +266,15 @@ def build_track(
     # With ref = the attachment point, qpos of the slide joints is the world position.
     spec.joint("car/x").ref = float(start[0])
     spec.joint("car/y").ref = float(start[1])
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE
+    # A tracking camera keeps its offset to the car in world axes (the car has no yaw):
+    # 9 m south of it and 7.5 m up, looking north and down at 40 degrees.
+    spec.body("car/car").add_camera(name=FOLLOW_CAMERA, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACK, pos=[0.0, -9.0, 7.5],
+                                    xyaxes=[1.0, 0.0, 0.0, 0.0, 0.64, 0.77], fovy=60.0)
+    # Straight down from a height at which a 45-degree field of view holds the whole map.
+    height = 1.0 * max(track.width * cs, track.height * cs * 4 / 3)
+    world.add_camera(name=OVERVIEW_CAMERA, pos=[track.width * cs / 2, track.height * cs / 2, height],
+                     xyaxes=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0], fovy=45.0)
     model = spec.compile()
     car_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "car/car")
     mass = float(model.body_subtreemass[car_body])

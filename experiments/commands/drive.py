@@ -15,10 +15,15 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="episode i is seeded seed + i (default 0)")
     p.add_argument("--speed-limit", type=float, default=1.0, help="cells per decision period, at most 2 (default 1)")
     p.add_argument("--max-steps", type=int, default=200, help="decision steps before truncation (default 200)")
-    p.add_argument("--start", choices=("fixed", "random"), default="fixed", help="start cell distribution")
+    p.add_argument("--start", choices=("fixed", "random"), default="fixed", help="start cell distribution (default fixed)")
     p.add_argument("--rerun", type=Path, metavar="PATH", help="write a Rerun recording (.rrd); open it with `rerun PATH`")
     p.add_argument("--demonstrations", type=Path, metavar="PATH", help="save the trajectories (.npz, see docs/sim.md)")
     p.add_argument("--mjcf", type=Path, metavar="PATH", help="write the compiled MuJoCo world (MJCF) for the viewer")
+    p.add_argument("--video", type=Path, metavar="FILE.mp4",
+                   help="an MP4 of the first episode through the camera that follows the car (every physics step, "
+                        "played 2x)")
+    p.add_argument("--camera", choices=("follow", "overview"), default="follow",
+                   help="the video's camera: behind the car or the whole map from above (default follow)")
     p.set_defaults(func=_drive)
 
 
@@ -34,6 +39,8 @@ def _drive(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
+    if args.video is not None and args.video.suffix.lower() != ".mp4":
+        raise ValueError(f"--video must name an .mp4 file, got {args.video}")
     # Not a terminal (a pipe, a log file): do not wrap the table at 80 columns.
     console = Console(width=None if sys.stdout.isatty() else 120)
     env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start)
@@ -77,5 +84,15 @@ def _drive(args: argparse.Namespace) -> int:
             "episodes": args.episodes, "seed": args.seed,
         })
         console.print(f"wrote {args.demonstrations}")
+    if args.video:
+        from sim.video import record_episode
+
+        video_env = sim.RacetrackEnv(env.world.track, world=env.world, max_steps=args.max_steps, start=args.start,
+                                     render_mode="rgb_array", camera=args.camera)
+        clip = record_episode(video_env, CenterlineDriver(env.track, speed_limit=args.speed_limit), args.video,
+                              seed=args.seed)
+        video_env.close()
+        console.print(f"wrote {clip['path']} (episode 0, {clip['steps']} steps, {clip['frames']} frames at "
+                      f"{clip['fps']:g} fps)")
     env.close()
     return 0
