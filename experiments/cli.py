@@ -16,11 +16,22 @@ import sys
 from experiments import commands
 
 
+def version() -> str:
+    """The installed package's version (the source tree's pyproject when not installed)."""
+    from importlib.metadata import PackageNotFoundError, version as installed
+
+    try:
+        return installed("apprentice")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="apprentice",
         description="Apprenticeship learning with few examples: learners, paper reproductions, MuJoCo racetrack.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     reproduce = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
     reproduce_sub = reproduce.add_subparsers(dest="target", metavar="TARGET", required=True)

@@ -28,3 +28,18 @@ def test_bad_arguments_give_clear_errors(capsys):
     assert main(["bound", "--domain", "gridworld:8"]) == 2
     assert "gridworld:SIZE:REGIONS" in capsys.readouterr().err
     assert main(["reproduce", "table2", "--quick", "--seeds", "0"]) == 2
+
+
+def test_version_and_bound_defaults(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.startswith("apprentice 0.")
+    # The defaults pick a horizon whose tail leaves room for epsilon: every feature gets an M.
+    assert main(["bound", "--domain", "gridworld:8:4"]) == 0
+    out = capsys.readouterr().out
+    assert "none (eps <= tail)" not in out and "H = 299" in out
+    # A horizon too short for epsilon says what to change.
+    assert main(["bound", "--domain", "gridworld:8:4", "--horizon", "50"]) == 0
+    assert "Use --horizon 299 or more" in capsys.readouterr().out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -29,10 +30,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bound", help="Theorem 1: Monte Carlo feature-count error bound for a domain")
     p.add_argument("--domain", default="gridworld:16:16",
                    help="gridworld:SIZE:REGIONS or racetrack:NAME (default gridworld:16:16)")
-    p.add_argument("--trajectories", type=int, default=10, help="M, the number of demonstrations")
-    p.add_argument("--horizon", type=int, default=50, help="H, their length")
+    p.add_argument("--trajectories", type=int, default=10, help="M, the number of demonstrations (default 10)")
+    p.add_argument("--horizon", type=int, default=None,
+                   help="H, their length (default: the shortest H whose cut-off tail gamma^H f+/(1-gamma) is at most "
+                        "half of epsilon, so that the bound says something)")
     p.add_argument("--epsilon", type=float, default=None, help="error (default: 10%% of the feature range / (1-gamma))")
-    p.add_argument("--delta", type=float, default=0.05, help="1 - confidence for the inverse")
+    p.add_argument("--delta", type=float, default=0.05, help="1 - confidence for the inverse (default 0.05)")
     p.set_defaults(func=print_bound)
 
 
@@ -105,27 +108,57 @@ def _domain(spec: str):
     raise ValueError(f"unknown domain {spec!r} (gridworld:SIZE:REGIONS or racetrack:NAME)")
 
 
+def horizon_for_tail(epsilon: float, f_max: float, gamma: float, share: float = 0.5) -> int:
+    """The shortest H with gamma^H f_max / (1 - gamma) <= share * epsilon (Theorem 1's tail)."""
+    if f_max <= 0 or gamma == 0.0:
+        return 1
+    return max(1, math.ceil(math.log(share * epsilon * (1.0 - gamma) / f_max) / math.log(gamma)))
+
+
 def print_bound(args) -> int:
     from learning import hoeffding_bound, trajectories_needed
 
+    if args.trajectories < 1:
+        raise ValueError(f"--trajectories must be >= 1, got {args.trajectories}")
+    if args.horizon is not None and args.horizon < 1:
+        raise ValueError(f"--horizon must be >= 1, got {args.horizon}")
+    if args.epsilon is not None and args.epsilon <= 0:
+        raise ValueError(f"--epsilon must be > 0, got {args.epsilon}")
+    if not 0.0 < args.delta < 1.0:
+        raise ValueError(f"--delta must be in (0, 1), got {args.delta}")
     domain = _domain(args.domain)
     mdp = domain.mdp
     F = mdp.F.toarray()
+    lows, highs = F.min(axis=0), F.max(axis=0)
+    epsilons = [args.epsilon if args.epsilon is not None else 0.1 * max(hi - lo, 1e-12) / (1 - mdp.gamma)
+                for lo, hi in zip(lows, highs)]
+    if args.horizon is None:
+        args.horizon = max(horizon_for_tail(e, float(hi), mdp.gamma) for e, hi in zip(epsilons, highs))
+        print(f"H = {args.horizon}: the shortest horizon whose tail is at most half of epsilon (set --horizon to change)")
     table = Table(title=f"Theorem 1 on {args.domain}: M={args.trajectories}, H={args.horizon}, gamma={mdp.gamma}")
     for col in ("feature", "f-", "f+", "epsilon", "Pr(error >= eps) <=", f"M for 1-delta={1 - args.delta:g}",
                 "tail gamma^H f+/(1-gamma)"):
         table.add_column(col, justify="right")
     k = mdp.n_features
     shown = range(k) if k <= 12 else list(range(6)) + list(range(k - 3, k))
+    uninformative = []
     for i in shown:
-        lo, hi = float(F[:, i].min()), float(F[:, i].max())
-        eps = args.epsilon if args.epsilon is not None else 0.1 * max(hi - lo, 1e-12) / (1 - mdp.gamma)
+        lo, hi = float(lows[i]), float(highs[i])
+        eps = epsilons[i]
         p = hoeffding_bound(args.trajectories, args.horizon, eps, gamma=mdp.gamma, f_min=lo, f_max=hi)
         m = trajectories_needed(args.horizon, eps, args.delta, gamma=mdp.gamma, f_min=lo, f_max=hi)
         tail = mdp.gamma**args.horizon * hi / (1 - mdp.gamma)
         table.add_row(str(i), f"{lo:g}", f"{hi:g}", f"{eps:.4g}", f"{p:.4g}",
                       "none (eps <= tail)" if m == float("inf") else str(m), f"{tail:.4g}")
     Console().print(table)
+    for i in range(k):
+        if trajectories_needed(args.horizon, epsilons[i], args.delta, gamma=mdp.gamma, f_min=float(lows[i]),
+                               f_max=float(highs[i])) == float("inf"):
+            uninformative.append((i, epsilons[i], float(highs[i])))
+    if uninformative:
+        need = max(horizon_for_tail(e, hi, mdp.gamma) for _, e, hi in uninformative)
+        print(f"{len(uninformative)} feature(s) get no bound: at H={args.horizon} the cut-off tail exceeds epsilon, so no "
+              f"number of trajectories suffices. Use --horizon {need} or more, or a larger --epsilon.")
     if k > len(list(shown)):
         print(f"({k - len(list(shown))} more features with the same range not shown)")
     return 0
