@@ -10,7 +10,8 @@ from pathlib import Path
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("drive", help="drive the centerline driver in the MuJoCo racetrack (Rerun recording)")
-    p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
+    p.add_argument("--track", default="racetrack-1",
+                   help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file (default racetrack-1)")
     p.add_argument("--episodes", type=int, default=20, help="seeded episodes (default 20)")
     p.add_argument("--seed", type=int, default=0, help="episode i is seeded seed + i (default 0)")
     p.add_argument("--speed-limit", type=float, default=1.0, help="cells per decision period, at most 2 (default 1)")

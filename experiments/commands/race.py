@@ -13,7 +13,8 @@ from pathlib import Path
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "race", help="estimate the discrete model from MuJoCo, learn from demonstrations, race the table policy")
-    p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
+    p.add_argument("--track", default="racetrack-1",
+                   help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file (default racetrack-1)")
     p.add_argument("--demos", type=int, default=1, help="expert demonstrations recorded in MuJoCo (default 1)")
     p.add_argument("--demonstrations", type=Path, metavar="FILE",
                    help="use recorded demonstrations (.npz of `apprentice drive --demonstrations`) instead")
