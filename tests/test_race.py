@@ -32,7 +32,7 @@ def test_race_runs_end_to_end_and_its_recording_reads_back(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0, out
     assert "reward/step" in out and "learned: bootstrapped-mmp" in out and "mmp" in out and "rerun" in out
-    results = json.loads((rrd.parent / "results.json").read_text())
+    results = json.loads(rrd.with_suffix(".results.json").read_text())
     for slot in ("expert", "learned", "monte_carlo_mmp"):
         for key in KEYS:
             assert np.isfinite(results[slot][key]), (slot, key)
@@ -41,7 +41,12 @@ def test_race_runs_end_to_end_and_its_recording_reads_back(tmp_path, capsys):
     assert results["model"]["samples_per_pair"] == 3 and not results["model"]["cached"]
     chunks = _entities(rrd)
     runs = {p.split("/")[2] + "/" + p.split("/")[3] for p in chunks if p.startswith("/runs/")}
-    assert runs == {"demonstration/0", "demonstration/1", "learned/0", "learned/1", "learned/2"}
+    # every raced policy under its own label
+    assert runs == {"demonstration/0", "demonstration/1",
+                    *(f"{slot}/{i}" for slot in ("expert", "learned", "monte_carlo_mmp") for i in range(3))}
+    assert "/results/table" in chunks and "/results/weights/learned" in chunks
+    assert "/results/weights/monte_carlo_mmp" in chunks
+    assert not (rrd.parent / "results.json").exists()
     for run in ("demonstration/0", "learned/2"):
         steps = sum(c.num_rows for c in chunks[f"/runs/{run}/discrete/action"])
         states = sum(c.num_rows for c in chunks[f"/runs/{run}/discrete/state"])
@@ -49,7 +54,7 @@ def test_race_runs_end_to_end_and_its_recording_reads_back(tmp_path, capsys):
     # a second run loads the cached model
     code, _ = _race(tmp_path, "--no-compare", "--method", "lpal")
     capsys.readouterr()
-    again = json.loads((rrd.parent / "results.json").read_text())
+    again = json.loads(rrd.with_suffix(".results.json").read_text())
     assert code == 0 and again["model"]["cached"] and "monte_carlo_mmp" not in again
     assert again["learned"]["key"] == "monte_carlo_lpal"
 
@@ -60,7 +65,7 @@ def test_race_takes_recorded_demonstrations(tmp_path, capsys):
     code, rrd = _race(tmp_path, "--demonstrations", str(demos), "--no-compare")
     capsys.readouterr()
     assert code == 0
-    results = json.loads((rrd.parent / "results.json").read_text())
+    results = json.loads(rrd.with_suffix(".results.json").read_text())
     assert results["demonstrations"]["source"] == str(demos)
     assert "/runs/demonstration/0/discrete/action" in _entities(rrd)
     # demonstrations of another track are refused before any estimation

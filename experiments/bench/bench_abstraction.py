@@ -60,7 +60,7 @@ def run(quick: bool = False) -> str:
             args += ["--track", "tiny", "--samples", "5", "--episodes", "10", "--holdout-pairs", "50"]
         for name in ("cold", "cached"):
             wall, cpu, _ = _run(args, env)
-            results = json.loads((Path(tmp) / "results.json").read_text())
+            results = json.loads((Path(tmp) / "race.results.json").read_text())
             runs[name] = (wall, cpu, results)
     load_after = os.getloadavg()[0]
 

@@ -35,7 +35,8 @@ def register(subparsers) -> None:
                    help="pairs re-rolled for the held-out TV distance (default 1000; 0 skips)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
     p.add_argument("--rerun", type=Path, metavar="PATH",
-                   help="the Rerun recording (default runs/race.rrd; results.json is written beside it)")
+                   help="the Rerun recording (default runs/race.rrd); the results go beside it, named after it "
+                        "(runs/race.results.json)")
     p.set_defaults(func=_race)
 
 

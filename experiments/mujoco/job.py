@@ -11,8 +11,9 @@ Stages (each with a progress bar; a summary table at the end):
 4. learn with the chosen method, and with Monte Carlo MMP for comparison;
 5. race: drive the expert, the learned policy and MC-MMP's policy for ``episodes``
    seeded episodes each (the same seeds for all: common random numbers);
-6. write one ``.rrd`` (the demonstrations and the learned policy's episodes as labelled
-   runs, with the discrete state and action per step) and ``results.json`` beside it.
+6. write one ``.rrd`` (the demonstrations and every raced policy's episodes as labelled
+   runs, with the discrete state and action per step, the results table and the learned
+   weights) and ``<recording>.results.json`` beside it (``runs/race.results.json``).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from abstraction.diagnosis import on_policy_model
 from abstraction.evaluation import EpisodeFigures, greedy, measure_episodes, predict_episode
 from experiments.output import atomic_write_text, stamp
 from experiments.registry import Context, method as find_method
-from learning.domains.racetrack import TRUE_WEIGHTS
+from learning.domains.racetrack import FEATURE_NAMES, TRUE_WEIGHTS
 
 COMPARED = "monte_carlo_mmp"  # always raced beside the chosen method
 DEMO_SEED = 1_000_000  # demonstration episodes are seeded apart from the race episodes
@@ -54,7 +55,7 @@ class RaceConfig:
     jobs: int | None = None
     cache_dir: Path | None = None  # None: abstraction's default (runs/cache)
     no_cache: bool = False
-    rerun: Path | None = None  # default runs/race.rrd (results.json beside it)
+    rerun: Path | None = None  # default runs/race.rrd (results in runs/race.results.json)
     policy_mode: str = "greedy"
     holdout_pairs: int = 1000
     compare: bool = True  # also race Monte Carlo MMP
@@ -77,6 +78,16 @@ class RaceConfig:
     @property
     def rrd_path(self) -> Path:
         return self.rerun or Path("runs") / "race.rrd"
+
+    @property
+    def results_path(self) -> Path:
+        """Named after the recording, so two runs with their own recordings never share it."""
+        return results_path_for(self.rrd_path)
+
+
+def results_path_for(rrd: Path) -> Path:
+    """``runs/race.rrd`` -> ``runs/race.results.json``."""
+    return Path(rrd).with_suffix(".results.json")
 
 
 @dataclass
@@ -231,17 +242,18 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
             runs = [PolicyRun("expert", shown.expert),
                     *_learn(cfg, chosen, mdp, shown, Context(shown.expert, report.domain.coordinates), stages)]
             _race(cfg, env, disc, runs, recorder, stages)
+            with stages.stage("check model vs MuJoCo", len(runs)) as st:
+                expert_rps = None
+                for run in runs:
+                    results[run.slot] = _evaluate(cfg, env, report.domain, run, expert_rps)
+                    expert_rps = expert_rps or results["expert"]["reward_per_step"]
+                    st.advance()
+            _record_results(recorder, results, runs)
             recorder.close()
         except BaseException:
             recorder.abort()
             env.close()
             raise
-        with stages.stage("check model vs MuJoCo", len(runs)) as st:
-            expert_rps = None
-            for run in runs:
-                results[run.slot] = _evaluate(cfg, env, report.domain, run, expert_rps)
-                expert_rps = expert_rps or results["expert"]["reward_per_step"]
-                st.advance()
     if cfg.compare and chosen.key == COMPARED:
         results[COMPARED] = results["learned"]  # the chosen method is the comparison: same keys, one run
     env.close()
@@ -249,7 +261,7 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
     results["stages"] = stages.seconds
     results["rrd"] = str(rrd)
     results["runs"] = {"demonstration": len(shown.trajectories), "learned": cfg.episodes}
-    out = rrd.with_name("results.json")
+    out = cfg.results_path
     atomic_write_text(out, json.dumps(results, indent=2, sort_keys=False, default=float) + "\n")
     results["results_path"] = str(out)
     return results
@@ -299,15 +311,25 @@ def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, st
 
 
 def _race(cfg: RaceConfig, env, disc, runs: list[PolicyRun], recorder, stages: Stages) -> None:
-    """Stage 5: every policy over the same seeded episodes (common random numbers); the
-    learned policy's episodes go to the recording."""
+    """Stage 5: every policy over the same seeded episodes (common random numbers), each
+    recorded under its own label (``/runs/<slot>/<episode>``)."""
     with stages.stage("race in MuJoCo", cfg.episodes * len(runs)) as st:
         for run in runs:
             ctl = abstraction.TablePolicy(run.policy, disc, mode=cfg.policy_mode, seed=cfg.seed)
-            rec = recorder if run.slot == "learned" else None
             run.episodes = sim.drive(env, _Counting(ctl, st), episodes=cfg.episodes, seed=cfg.seed,
-                                     recorder=rec, label="learned", discretizer=disc)
+                                     recorder=recorder, label=run.slot, discretizer=disc)
             st.advance()
+
+
+def _record_results(recorder, results: dict[str, Any], runs: list[PolicyRun]) -> None:
+    """The results table and every learner's weights, into the recording."""
+    from experiments.mujoco.summary import summary_markdown
+
+    recorder.log_table(summary_markdown(results))
+    for run in runs:
+        weights = (run.learning or {}).get("weights")
+        if weights is not None:
+            recorder.log_weights(run.slot, weights, names=FEATURE_NAMES)
 
 
 def _evaluate(cfg: RaceConfig, env, domain, run: PolicyRun, expert_rps: float | None) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""The summary table of ``apprentice race`` (rich), from its results dict."""
+"""The summary table of ``apprentice race`` (rich, and Markdown for the recording), from its results dict."""
 
 from __future__ import annotations
 
@@ -9,30 +9,57 @@ from rich.table import Table
 ROWS = ("expert", "learned", "monte_carlo_mmp")
 
 
-def summary_table(results: dict[str, Any]) -> Table:
-    model = results["model"]
-    cfg = results["config"]
-    title = (f"{cfg['track']}: {results['demonstrations']['trajectories']} demonstration(s), "
-             f"{cfg['episodes']} MuJoCo episodes per policy; model from {model['samples_per_pair']} rollouts/pair "
-             f"({_when(model)}), "
-             f"held-out TV {model['holdout_tv_mean']:.3f} (a perfect {model['samples_per_pair']}-sample estimate: "
-             f"{model['holdout_tv_floor_estimate_mean']:.3f})")
-    t = Table(title=title)
-    for col in ("policy", "reward/step", "÷expert", "steps", "walls/step", "finished",
-                "V model", "V MuJoCo", "error", "on-policy error", "learn s"):
-        t.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
+COLUMNS = ("policy", "reward/step", "÷expert", "steps", "walls/step", "finished",
+           "V model", "V MuJoCo", "error", "on-policy error", "learn s")
+
+
+def summary_rows(results: dict[str, Any]) -> list[list[str]]:
+    """One row of ``COLUMNS`` per raced policy."""
+    rows = []
     for slot in ROWS:
         r = results.get(slot)
         if r is None:
             continue
         name = "expert" if slot == "expert" else ("learned: " if slot == "learned" else "") + r.get("method", slot)
-        t.add_row(
+        rows.append([
             name, f"{r['reward_per_step']:.2f}", f"{r.get('reward_ratio_to_expert', 1.0):.3f}",
             f"{r['steps_to_finish']:.1f}", f"{r['wall_contacts_per_step']:.3f}", f"{r['finish_rate']:.0%}",
             f"{r['predicted_value']:.1f}", f"{r['measured_value']:.1f}±{r['measured_value_se']:.1f}",
             f"{r['value_error']:+.1%}", f"{r.get('on_policy_value_error', float('nan')):+.1%}",
             f"{r['learn_seconds']:.1f}" if "learn_seconds" in r else "",
-        )
+        ])
+    return rows
+
+
+def summary_title(results: dict[str, Any]) -> str:
+    model = results["model"]
+    cfg = results["config"]
+    return (f"{cfg['track']}: {results['demonstrations']['trajectories']} demonstration(s), "
+            f"{cfg['episodes']} MuJoCo episodes per policy; model from {model['samples_per_pair']} rollouts/pair "
+            f"({_when(model)}), "
+            f"held-out TV {model['holdout_tv_mean']:.3f} (a perfect {model['samples_per_pair']}-sample estimate: "
+            f"{model['holdout_tv_floor_estimate_mean']:.3f})")
+
+
+def summary_markdown(results: dict[str, Any]) -> str:
+    """The summary table as Markdown (the recording's ``/results/table``), with the learned weights."""
+    lines = [f"**{summary_title(results)}**", "", "| " + " | ".join(COLUMNS) + " |",
+             "|" + "|".join("---" for _ in COLUMNS) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in summary_rows(results)]
+    weights = [(slot, results[slot]["weights"]) for slot in ROWS[1:] if results.get(slot, {}).get("weights")]
+    if weights:
+        lines += ["", "Learned reward weights (on-road step, off-road step, finish; the expert's: 5, 0, 200):", ""]
+        lines += [f"* {slot}: " + ", ".join(f"{w:.4g}" for w in ws) for slot, ws in weights]
+    lines += ["", f"`{results.get('command', 'apprentice race')}`"]
+    return "\n".join(lines) + "\n"
+
+
+def summary_table(results: dict[str, Any]) -> Table:
+    t = Table(title=summary_title(results))
+    for col in COLUMNS:
+        t.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
+    for row in summary_rows(results):
+        t.add_row(*row)
     return t
 
 
