@@ -12,6 +12,7 @@ import io
 import os
 import platform
 import sys
+from pathlib import Path
 
 from sim.files import atomic_write_bytes, atomic_write_text
 
@@ -61,3 +62,18 @@ def markdown_table(headers: list[str], rows: list[list[object]]) -> str:
     out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
     out += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
     return "\n".join(out)
+
+
+COMMITTED = Path("results")
+
+
+def output_dir(chosen: str | Path | None, *, quick: bool, name: str) -> Path:
+    """Where a reproduction writes: ``chosen``, else ``results/``, or ``runs/<name>-quick/`` for
+    a smoke run.  A smoke run never writes into ``results/`` (the committed outputs)."""
+    if chosen is None:
+        return Path("runs") / f"{name}-quick" if quick else COMMITTED
+    chosen = Path(chosen)
+    if quick and chosen.resolve() == COMMITTED.resolve():
+        raise ValueError(f"--quick writes a smoke run, not the committed {COMMITTED}/; leave out the output "
+                         f"directory (runs/{name}-quick/) or name another")
+    return chosen

@@ -17,6 +17,7 @@ from pathlib import Path
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from experiments.gridworld.table1_report import read_records, write_reports
+from experiments.output import output_dir
 from experiments.gridworld.table1_run import RunSpec, run
 
 # (size, regions) rows of Table 1 and the demonstration length by size (section 7.1).
@@ -60,7 +61,7 @@ def _specs(args) -> list[RunSpec]:
 def reproduce_table1(args) -> int:
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
-    out_dir = args.output_dir or Path("runs/table1-quick" if args.quick else "results")
+    out_dir = output_dir(args.output_dir, quick=args.quick, name="table1")
     command = "apprentice reproduce table1" + (" " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "")
     records = read_records(out_dir / "table1.csv") if args.resume or args.report_only else []
     if args.report_only and not records:

@@ -14,6 +14,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from experiments.gridworld import table2
+from experiments.output import output_dir
 
 
 def register_reproduce(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +50,7 @@ def reproduce_table2(args) -> int:
     horizon = 20 if args.quick else 50
     trials = 200 if args.quick else 1000
     specs = [table2.RunSpec(s, r, horizon, seed, trials) for s, r in rows for seed in range(seeds)]
-    out_dir = args.output_dir or Path("runs/table2-quick" if args.quick else "results")
+    out_dir = output_dir(args.output_dir, quick=args.quick, name="table2")
     command = "apprentice reproduce table2" + (" " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "")
     records: list[dict] = []
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),

@@ -50,7 +50,8 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--samples", type=int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(2, cores))")
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default results/; with --quick runs/mujoco-quick/, not committed)")
     p.set_defaults(func=_reproduce)
 
 

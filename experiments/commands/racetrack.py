@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from experiments import registry
-from experiments.output import atomic_write_bytes, atomic_write_text, stamp
+from experiments.output import atomic_write_bytes, atomic_write_text, output_dir, stamp
 
 QUICK = dict(seeds=1, max_trajectories=2)  # on the tiny test track: a smoke run of the whole pipeline
 
@@ -37,7 +37,8 @@ def register_reproduce(reproduce_subparsers) -> None:
         p.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(2, cores))")
         p.add_argument("--tracks", nargs="+", default=None, choices=["racetrack-1", "racetrack-2", "tiny"],
                        help="default: racetrack-1 racetrack-2 (tiny with --quick)")
-        p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+        p.add_argument("--out", type=Path, default=None,
+                       help=f"output directory (default results/; with --quick runs/{figure}-quick/, not committed)")
         p.add_argument("--no-resume", action="store_true",
                        help="recompute every group (by default finished groups are kept in OUT/.racetrack-runs/)")
         if figure == "fig7":
@@ -72,6 +73,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     seeds, n_max = (QUICK["seeds"], QUICK["max_trajectories"]) if args.quick else (args.seeds, args.max_trajectories)
     if seeds < 1 or n_max < 1:
         raise ValueError("--seeds and --max-trajectories must be >= 1")
+    args.out = output_dir(args.out, quick=args.quick, name=args.figure)
     jobs = args.jobs or rf.default_jobs()
     tracks = tuple(args.tracks or (["tiny"] if args.quick else ["racetrack-1", "racetrack-2"]))
     skipped = []

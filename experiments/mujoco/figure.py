@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import registry
-from experiments.output import csv_text
+from experiments.output import csv_text, output_dir
 
 METHODS = registry.MUJOCO_FIG7
 DEMO_LENGTH = {"racetrack-1": 20, "racetrack-2": 40}
@@ -272,6 +272,7 @@ def reproduce(args: argparse.Namespace) -> int:
                               else (args.seeds, args.max_trajectories, args.episodes))
     if seeds < 1 or n_max < 1 or episodes < 1:
         raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
+    args.out = output_dir(args.out, quick=args.quick, name="mujoco")
     keys = tuple(e.key for e in METHODS)
     if args.methods:
         unknown = set(args.methods) - set(keys)

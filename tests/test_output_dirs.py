@@ -1,0 +1,30 @@
+"""Where reproductions write: a smoke run (--quick) never touches the committed results/."""
+
+from pathlib import Path
+
+import pytest
+
+from experiments.cli import main
+from experiments.output import output_dir
+
+
+def test_output_dir_defaults():
+    assert output_dir(None, quick=False, name="fig5") == Path("results")
+    assert output_dir(None, quick=True, name="fig5") == Path("runs/fig5-quick")
+    assert output_dir("elsewhere", quick=True, name="fig5") == Path("elsewhere")
+    with pytest.raises(ValueError, match="smoke run"):
+        output_dir("results", quick=True, name="fig5")
+
+
+@pytest.mark.parametrize("argv", [
+    ["reproduce", "fig5", "--quick", "--out", "results"],
+    ["reproduce", "fig7", "--quick", "--out", "results"],
+    ["reproduce", "mujoco", "--quick", "--out", "results"],
+    ["reproduce", "table1", "--quick", "--output-dir", "results"],
+    ["reproduce", "table2", "--quick", "--output-dir", "results"],
+])
+def test_quick_runs_refuse_results_before_any_work(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    assert "smoke run" in capsys.readouterr().err
+    assert not (tmp_path / "results").exists()
