@@ -33,6 +33,10 @@ LABELS = {"reward_per_step": "reward per step", "steps_to_finish": "steps to the
           "wall_contacts_per_step": "wall contacts per step", "finish_rate": "finish rate"}
 QUICK = dict(seeds=1, max_trajectories=2, episodes=10)
 MAX_STEPS = 200
+# What each metric can possibly be: the bands are clipped to it.
+RANGES = {"reward_per_step": (0.0, 200.0), "steps_to_finish": (0.0, float(MAX_STEPS)),
+          "wall_contacts_per_step": (0.0, 1.0), "finish_rate": (0.0, 1.0)}
+BAND = "band: mean ± 1 sd over seeds, clipped to the possible range"
 
 _STATE: dict = {}
 
@@ -134,6 +138,8 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def plot(rows: list[dict], track: str) -> bytes:
+    """One panel per metric: the mean over seeds per number of demonstrations, a band of one
+    standard deviation (clipped to what the metric can be) and the expert's level."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -150,14 +156,20 @@ def plot(rows: list[dict], track: str) -> bytes:
                 continue
             mean = np.array([summary[(key, n)][metric][0] for n in ns])
             std = np.array([summary[(key, n)][metric][1] for n in ns])
-            ax.plot(ns, mean, marker="o", label=label)
-            ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
+            lo, hi = RANGES[metric]
+            line, = ax.plot(ns, mean, marker="o", label=label)
+            ax.fill_between(ns, np.clip(mean - std, lo, hi), np.clip(mean + std, lo, hi), alpha=0.15,
+                            color=line.get_color())
         ax.axhline(expert[metric], color="k", ls="--", lw=1, label="expert")
         ax.set_xlabel("number of demonstrations")
+        ax.set_ylabel(LABELS[metric])
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_title(f"{track} (MuJoCo): {LABELS[metric]}")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    from matplotlib.patches import Patch
+
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles + [Patch(color="grey", alpha=0.3)], labels + [BAND], fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

@@ -235,9 +235,14 @@ def plot(rows: list[dict], figure: str, tracks) -> bytes:
             ax.axhline(summary[(track, "expert")][metric], color="black", linestyle="--", linewidth=1, label="expert")
             ax.set_title(f"({'abcdef'[3 * i + j]}) {METRIC_LABELS[metric]}, {track}", fontsize=9)
             ax.set_xlabel("number of trajectories in the demonstration", fontsize=8)
+            ax.set_ylabel(METRIC_LABELS[metric].removeprefix("average "), fontsize=8)
             ax.tick_params(labelsize=8)
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    axes[0, 0].legend(fontsize=7)
+    from matplotlib.patches import Patch
+
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    axes[0, 0].legend(handles + [Patch(color="grey", alpha=0.3)],
+                      labels + ["band: mean ± 1 sd over seeds, clipped to the seeds' range"], fontsize=7)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
