@@ -80,6 +80,12 @@ class RunLogger:
         self.heading = 0.0
         self.trail: list[np.ndarray] = []
         self._decided: tuple | None = None  # (discrete state, cell, velocity level) of the last state logged
+        # Scalars and poses are buffered and sent as one column per entity when the episode
+        # ends: a row per rr.log call would make thousands of tiny chunks, slow to load.
+        self._step, self._t = 0, 0.0
+        self._series: dict[str, list[tuple[int, float, float]]] = {}
+        self._poses: list[tuple[int, float, np.ndarray, float]] = []
+        self._flushed = False
         p = self.path
         self._log(f"{p}/car/body", rr.Boxes3D(half_sizes=[CAR_HALF_SIZE], colors=[colour], fill_mode="solid"), static=True)
         name = f"{label} {episode}"
@@ -99,14 +105,37 @@ class RunLogger:
         return np.column_stack([xy, np.full(len(xy), CAR_HEIGHT)])
 
     def _time(self, step: int, sim_time: float) -> None:
-        self.recorder.rec.set_time("step", sequence=int(step))
-        self.recorder.rec.set_time("sim_time", duration=float(sim_time))
+        self._step, self._t = int(step), float(sim_time)
+        self.recorder.rec.set_time("step", sequence=self._step)
+        self.recorder.rec.set_time("sim_time", duration=self._t)
+
+    def _scalar(self, name: str, value: float) -> None:
+        self._series.setdefault(f"{self.path}/{name}", []).append((self._step, self._t, float(value)))
 
     def _pose(self, position_m: np.ndarray, velocity: np.ndarray) -> None:
         if float(np.hypot(velocity[0], velocity[1])) > 0.1:  # no yaw joint: point the chassis along its motion
             self.heading = float(np.arctan2(velocity[1], velocity[0]))
-        self._log(f"{self.path}/car", rr.Transform3D(
-            translation=position_m, rotation_axis_angle=rr.RotationAxisAngle(axis=(0.0, 0.0, 1.0), radians=self.heading)))
+        self._poses.append((self._step, self._t, np.asarray(position_m, dtype=np.float64), self.heading))
+
+    def flush(self) -> None:
+        """Send the buffered scalars and poses (``end`` does; the recorder does for open runs)."""
+        if self._flushed:
+            return
+        self._flushed = True
+
+        def indexes(steps, times):
+            return [rr.TimeColumn("step", sequence=np.asarray(steps, dtype=np.int64)),
+                    rr.TimeColumn("sim_time", duration=np.asarray(times, dtype=np.float64))]
+
+        for entity, rows in self._series.items():
+            steps, times, values = zip(*rows)
+            self.recorder.send_columns(entity, indexes(steps, times), rr.Scalars.columns(scalars=np.asarray(values)))
+        if self._poses:
+            steps, times, positions, headings = zip(*self._poses)
+            half = np.asarray(headings) / 2
+            quaternions = np.column_stack([np.zeros_like(half), np.zeros_like(half), np.sin(half), np.cos(half)])
+            self.recorder.send_columns(f"{self.path}/car", indexes(steps, times),
+                                       rr.Transform3D.columns(translation=np.stack(positions), quaternion=quaternions))
 
     def log_state(self, *, step: int, sim_time: float, state: np.ndarray, cell=None, discrete_state: int | None = None) -> None:
         """The car pose and velocity scalars at a decision boundary."""
@@ -115,14 +144,13 @@ class RunLogger:
         self.trail.append(p[None])
         self._pose(p, state[2:])
         speed = float(np.hypot(state[2], state[3]))
-        self._log(f"{self.path}/scalars/vx", rr.Scalars(float(state[2])))
-        self._log(f"{self.path}/scalars/vy", rr.Scalars(float(state[3])))
-        self._log(f"{self.path}/scalars/speed", rr.Scalars(speed))
-        on_road = cell is not None and self.world.track.is_road(*cell)
-        if on_road:
-            self._log(f"{self.path}/discrete/cell", rr.Scalars(float(self.world.track.cell_index(tuple(cell)))))
+        self._scalar("scalars/vx", state[2])
+        self._scalar("scalars/vy", state[3])
+        self._scalar("scalars/speed", speed)
+        if cell is not None and self.world.track.is_road(*cell):
+            self._scalar("discrete/cell", self.world.track.cell_index(tuple(cell)))
         if discrete_state is not None and discrete_state >= 0:
-            self._log(f"{self.path}/discrete/state", rr.Scalars(float(discrete_state)))
+            self._scalar("discrete/state", discrete_state)
         level = velocity_levels(np.asarray(state[2:4]))
         self._decided = (discrete_state if discrete_state is not None and discrete_state >= 0 else None,
                          tuple(int(c) for c in cell) if cell is not None else None, (int(level[0]), int(level[1])))
@@ -152,22 +180,24 @@ class RunLogger:
             # The pose at every physics step: the car moves smoothly on the sim_time timeline.
             for k in range(len(frames) - 1):
                 if times is not None:
-                    self.recorder.rec.set_time("sim_time", duration=float(times[k]))
+                    self._t = float(times[k])
                 self._pose(metres[k], frames[k, 2:])
             self.trail.append(metres)
         self.log_state(step=step, sim_time=sim_time, state=state, cell=cell, discrete_state=discrete_state)
         self.ret += float(reward)
-        self._log(f"{self.path}/scalars/reward", rr.Scalars(float(reward)))
-        self._log(f"{self.path}/scalars/return", rr.Scalars(self.ret))
+        self._scalar("scalars/reward", reward)
+        self._scalar("scalars/return", self.ret)
         self._log(f"{self.path}/trail", rr.LineStrips3D([np.concatenate(self.trail)], colors=[self.colour], radii=[0.15]))
         if action is not None:
-            self._log(f"{self.path}/discrete/action", rr.Scalars(float(action)))
+            self._scalar("discrete/action", action)
         if events:
             level = "WARN" if "wall_contact" in events else "INFO"
             self._log(f"{self.path}/events", rr.TextLog(", ".join(events), level=level))
 
     def end(self, trajectory=None) -> None:
-        """Close the episode: the whole path as a static line (visible at any time) and a summary."""
+        """Close the episode: the buffered series, the whole path as a static line (visible at
+        any time) and a summary."""
+        self.flush()
         if self.trail:
             self._log(f"{self.path}/path", rr.LineStrips3D([np.concatenate(self.trail)], colors=[self.colour], radii=[0.12]),
                       static=True)
@@ -197,6 +227,7 @@ class Recorder:
         self.runs: list[str] = []
         self.contents = RecordingContents()
         self._colours: dict[str, tuple[int, int, int]] = {}
+        self._loggers: list[RunLogger] = []
         self._closed = False
         self.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.log("/runs", action_context(), static=True)
@@ -206,6 +237,11 @@ class Recorder:
     def log(self, entity: str, archetype, *, static: bool = False) -> None:
         """``rr.log`` on this recording, noting the entity for the blueprint."""
         self.rec.log(entity, archetype, static=static)
+        self.contents.logged.add(entity)
+
+    def send_columns(self, entity: str, indexes, columns) -> None:
+        """``rr.send_columns`` on this recording, noting the entity for the blueprint."""
+        self.rec.send_columns(entity, indexes=indexes, columns=columns)
         self.contents.logged.add(entity)
 
     def colour(self, label: str) -> tuple[int, int, int]:
@@ -251,6 +287,7 @@ class Recorder:
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in label) or "run"
         logger = RunLogger(self, safe, episode, self.colour(safe))
         self.runs.append(logger.path)
+        self._loggers.append(logger)
         self.contents.runs.setdefault(safe, []).append(int(episode))
         return logger
 
@@ -278,6 +315,8 @@ class Recorder:
         """Send the blueprint, flush, finish the file and move it to ``path``."""
         if self._closed:
             return self.path
+        for logger in self._loggers:
+            logger.flush()  # a run that was never ended still gets its series
         self._closed = True
         self.rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
         self.rec.flush()

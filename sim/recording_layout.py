@@ -87,7 +87,7 @@ def recording_blueprint(contents: RecordingContents) -> rrb.Blueprint:
         (rrb.TextLogView, "/runs", "events", [f"+ {p}/events" for p in episodes]),
         (rrb.TextLogView, "/runs", "table look-ups", [f"+ {p}/lookup" for p in episodes]),
     ])
-    left = rrb.Vertical(track, rrb.Tabs(*below, name="results / events"), row_shares=[3, 2]) if below else track
+    left = rrb.Vertical(track, rrb.Tabs(*below, name="results / events"), row_shares=[1, 1]) if below else track
     tabs = ([_compare_views(contents, labels, first)] if len(labels) > 1 else []) + \
         [_per_run_views(contents, l, first[l]) for l in labels]
     tabs = [t for t in tabs if t is not None]
