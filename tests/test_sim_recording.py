@@ -155,3 +155,32 @@ def test_filter_rules():
     assert not matches("+ /runs/**/scalars/**", "/runs/a/0/scalars/vx")  # not a Rerun filter
     assert matches("+ /runs/a/0/scalars/vx", "/runs/a/0/scalars/vx")
     assert not matches("+ /runs/a/0/scalars", "/runs/a/0/scalars/vx")
+
+
+def test_a_drive_recording_has_only_views_with_data(env, tmp_path):
+    from sim.recording_layout import matches, view_queries
+
+    with Recorder(tmp_path / "drive.rrd", env.world) as rec:
+        drive(env, Scripted([1, 0]), episodes=2, seed=0, recorder=rec, label="centerline")  # no discretiser
+    entities = set(_chunks(tmp_path / "drive.rrd"))
+    for name, kind, exprs in view_queries(rec.blueprint()):
+        assert any(matches(x, e) for x in exprs for e in entities), (name, exprs)
+    names = [name for name, _, _ in view_queries(rec.blueprint())]
+    assert "table look-ups" not in names and not any("compare" in n for n in names)
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_files_take_the_umask_mode(env, tmp_path, umask, mode):
+    import os
+
+    from sim.files import atomic_write_text
+
+    old = os.umask(umask)
+    try:
+        with Recorder(tmp_path / "run.rrd", env.world) as rec:
+            drive(env, Scripted([1]), episodes=1, seed=0, recorder=rec)
+        atomic_write_text(tmp_path / "out.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "run.rrd").stat().st_mode & 0o777 == mode
+    assert (tmp_path / "out.txt").stat().st_mode & 0o777 == mode
