@@ -20,6 +20,7 @@ Entity layout (positions in world metres, scalars in track units):
                                                state (when a discretiser is given)
     /results/table                             TextDocument (Markdown): the results table
     /results/weights/<label>                   BarChart: a learner's reward weights
+    /results/value/<label>                     static Boxes3D, a heat map per road cell
 
 Timelines: ``step`` (decision step, a sequence) and ``sim_time`` (simulated seconds,
 the default).  ``close()`` sends a blueprint made for the runs the file holds
@@ -59,6 +60,17 @@ LABEL_COLOURS = {
 PALETTE = ((230, 60, 60), (30, 190, 190), (200, 200, 200), (140, 90, 40), (250, 120, 190), (120, 200, 60))
 ACTION_COLOURS = ((160, 160, 160), (230, 80, 60), (120, 40, 30), (60, 120, 230), (30, 50, 120))
 VX_COLOUR, VY_COLOUR = (90, 180, 250), (250, 110, 110)
+
+
+HEAT_ANCHORS = np.array([(40, 30, 110), (40, 110, 160), (40, 170, 120), (170, 210, 60), (250, 230, 40)], dtype=float)
+
+
+def heat_colours(u: np.ndarray) -> np.ndarray:
+    """RGB uint8 colours of values in [0, 1] (a viridis-like ramp)."""
+    u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0) * (len(HEAT_ANCHORS) - 1)
+    i = np.minimum(u.astype(int), len(HEAT_ANCHORS) - 2)
+    f = (u - i)[:, None]
+    return ((1 - f) * HEAT_ANCHORS[i] + f * HEAT_ANCHORS[i + 1]).round().astype(np.uint8)
 
 
 def action_context() -> rr.AnnotationContext:
@@ -306,6 +318,27 @@ class Recorder:
         self.log(f"/results/weights/{safe}", rr.BarChart(values, color=self.colour(safe)), static=True)
         if names is not None and len(names) != len(values):
             raise ValueError(f"{len(names)} weight names for {len(values)} weights")
+
+    def log_cell_values(self, label: str, cells, values, *, what: str = "value") -> None:
+        """A heat map on the track: one flat box per road cell ``(x, y)``, coloured by ``values``
+        (low dark blue, high yellow), as ``/results/<what>/<label>``."""
+        self._check_open()
+        if self.world is None:
+            raise ValueError("log_track(world) must come before a heat map")
+        cells = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+        values = np.asarray(values, dtype=np.float64).ravel()
+        if len(cells) != len(values):
+            raise ValueError(f"{len(cells)} cells for {len(values)} values")
+        finite = np.isfinite(values)
+        lo, hi = (values[finite].min(), values[finite].max()) if finite.any() else (0.0, 1.0)
+        u = np.where(finite, (values - lo) / (hi - lo if hi > lo else 1.0), 0.0)
+        colours = heat_colours(u)
+        cs = self.world.cell_size
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in label) or "values"
+        self.log(f"/results/{what}/{safe}", rr.Boxes3D(
+            centers=np.column_stack([(cells + 0.5) * cs, np.full(len(cells), 0.05)]),
+            half_sizes=[(cs / 2 * 0.95, cs / 2 * 0.95, 0.04)], colors=colours, fill_mode="solid",
+            labels=[f"{v:.4g}" for v in values], show_labels=False), static=True)
 
     def blueprint(self):
         """The blueprint ``close()`` sends (see ``sim.recording_layout``)."""

@@ -81,12 +81,17 @@ def recording_blueprint(contents: RecordingContents) -> rrb.Blueprint:
                               eye_controls=eye_for_track(contents.track_centre, contents.track_size))
     episodes = [run_path(l, e) for l in labels for e in contents.runs[l]]
     weights = sorted(p for p in contents.logged if p.startswith("/results/weights/"))
+    heat_maps = sorted(p for p in contents.logged if p.startswith("/results/value/"))
     below = _views(contents, [
         (rrb.TextDocumentView, "/results", "results", ["+ /results/table"]),
         (rrb.BarChartView, "/results", "learned weights", [f"+ {p}" for p in weights]),
         (rrb.TextLogView, "/runs", "events", [f"+ {p}/events" for p in episodes]),
         (rrb.TextLogView, "/runs", "table look-ups", [f"+ {p}/lookup" for p in episodes]),
     ])
+    for p in heat_maps:
+        below.append(rrb.Spatial3DView(origin="/", contents=["+ /track/walls", "+ /track/finish", f"+ {p}"],
+                                       name=f"{p.rsplit('/', 1)[-1]}: value at rest (learned reward)",
+                                       eye_controls=eye_for_track(contents.track_centre, contents.track_size)))
     left = rrb.Vertical(track, rrb.Tabs(*below, name="results / events"), row_shares=[1, 1]) if below else track
     tabs = ([_compare_views(contents, labels, first)] if len(labels) > 1 else []) + \
         [_per_run_views(contents, l, first[l]) for l in labels]

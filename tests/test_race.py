@@ -46,6 +46,7 @@ def test_race_runs_end_to_end_and_its_recording_reads_back(tmp_path, capsys):
                     *(f"{slot}/{i}" for slot in ("expert", "learned", "monte_carlo_mmp") for i in range(3))}
     assert "/results/table" in chunks and "/results/weights/learned" in chunks
     assert "/results/weights/monte_carlo_mmp" in chunks
+    assert "/results/value/learned" in chunks  # the learned value heat map
     assert not (rrd.parent / "results.json").exists()
     for run in ("demonstration/0", "learned/2"):
         steps = sum(c.num_rows for c in chunks[f"/runs/{run}/discrete/action"])

@@ -128,6 +128,10 @@ def test_every_view_of_the_blueprint_shows_logged_entities(env, tmp_path):
         drive(env, Scripted([3, 1]), episodes=1, seed=0, recorder=rec, label="learned", discretizer=disc)
         rec.log_table("| policy | return |\n|---|---|\n| expert | 1 |")
         rec.log_weights("learned", [5.0, 0.0, 200.0])
+        cells = env.track.road_cells
+        rec.log_cell_values("learned", cells, np.arange(len(cells), dtype=float))
+        with pytest.raises(ValueError, match="cells for"):
+            rec.log_cell_values("learned", cells, [1.0])
     chunks = _chunks(path)
     entities = set(chunks)
     queries = view_queries(rec.blueprint())
@@ -144,7 +148,8 @@ def test_every_view_of_the_blueprint_shows_logged_entities(env, tmp_path):
         if kind == "TimeSeriesView":
             assert all(any("Scalars:scalars" in c.to_record_batch().schema.names for c in chunks[e])
                        for e in shown if not e.startswith("/track")), name
-    assert "/runs/learned/0/lookup" in entities
+    assert "/runs/learned/0/lookup" in entities and "/results/value/learned" in entities
+    assert sum(kind == "Spatial3DView" for _, kind, _ in queries) == 2  # the track and the heat map
     assert _trail_colour(chunks, "/runs/expert/0/trail") != _trail_colour(chunks, "/runs/learned/0/trail")
 
 

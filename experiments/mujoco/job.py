@@ -248,7 +248,7 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
                     results[run.slot] = _evaluate(cfg, env, report.domain, run, expert_rps)
                     expert_rps = expert_rps or results["expert"]["reward_per_step"]
                     st.advance()
-            _record_results(recorder, results, runs)
+            _record_results(recorder, results, runs, report.domain)
             recorder.close()
         except BaseException:
             recorder.abort()
@@ -321,15 +321,20 @@ def _race(cfg: RaceConfig, env, disc, runs: list[PolicyRun], recorder, stages: S
             st.advance()
 
 
-def _record_results(recorder, results: dict[str, Any], runs: list[PolicyRun]) -> None:
-    """The results table and every learner's weights, into the recording."""
+def _record_results(recorder, results: dict[str, Any], runs: list[PolicyRun], domain) -> None:
+    """The results table, every learner's weights and, as a heat map per road cell, the
+    value at rest of its policy under its learned reward (Eq. 1 with w's reward)."""
     from experiments.mujoco.summary import summary_markdown
+    from learning.domains.racetrack import N_VELOCITIES, velocity_index
 
     recorder.log_table(summary_markdown(results))
+    at_rest = np.arange(domain.states.n_cells) * N_VELOCITIES + int(velocity_index(0, 0))
     for run in runs:
         weights = (run.learning or {}).get("weights")
         if weights is not None:
             recorder.log_weights(run.slot, weights, names=FEATURE_NAMES)
+            values = learning.evaluate(domain.mdp, greedy(run.policy), np.asarray(weights))
+            recorder.log_cell_values(run.slot, domain.states.cells, values[at_rest])
 
 
 def _evaluate(cfg: RaceConfig, env, domain, run: PolicyRun, expert_rps: float | None) -> dict[str, Any]:
