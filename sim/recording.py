@@ -134,6 +134,7 @@ class RunLogger:
         if self._flushed:
             return
         self._flushed = True
+        self.recorder.contents.end_times[self.path] = self._t
 
         def indexes(steps, times):
             return [rr.TimeColumn("step", sequence=np.asarray(steps, dtype=np.int64)),

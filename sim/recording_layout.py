@@ -21,6 +21,7 @@ class RecordingContents:
     track_centre: tuple[float, float] = (0.0, 0.0)  # metres
     track_size: tuple[float, float] = (1.0, 1.0)  # metres
     logged: set[str] = field(default_factory=set)  # every entity path logged
+    end_times: dict[str, float] = field(default_factory=dict)  # run path -> its last sim_time (seconds)
 
     def shown(self, expressions: list[str]) -> list[str]:
         """The expressions that match a logged entity (a view lists only what exists)."""
@@ -39,13 +40,23 @@ def eye_for_track(centre: tuple[float, float], size: tuple[float, float]) -> rrb
                              eye_up=(0.0, 0.0, 1.0))
 
 
-def _views(contents: RecordingContents, specs: list[tuple[type, str, str, list[str]]]) -> list[rrb.View]:
-    """The views of ``(class, origin, name, expressions)`` whose expressions match something."""
+def _time_axis(contents: RecordingContents, runs: list[str]) -> rrb.TimeAxis:
+    """The whole of the shown episodes on the ``sim_time`` axis (not a window around the cursor)."""
+    end = max([contents.end_times.get(r, 0.0) for r in runs] + [1.0])
+    return rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
+                                                 end=rrb.TimeRangeBoundary.absolute(seconds=1.02 * end)))
+
+
+def _views(contents: RecordingContents, specs: list[tuple[type, str, str, list[str]]],
+           runs: list[str] | None = None) -> list[rrb.View]:
+    """The views of ``(class, origin, name, expressions)`` whose expressions match something;
+    time series span the whole of ``runs``."""
     out = []
     for cls, origin, name, exprs in specs:
         shown = contents.shown(exprs)
         if shown:
-            out.append(cls(origin=origin, contents=shown, name=name))
+            extra = {"axis_x": _time_axis(contents, runs)} if cls is rrb.TimeSeriesView and runs else {}
+            out.append(cls(origin=origin, contents=shown, name=name, **extra))
     return out
 
 
@@ -58,7 +69,7 @@ def _per_run_views(contents: RecordingContents, label: str, episode: int) -> rrb
         (rrb.StateTimelineView, base, f"{label} {episode}: action", [f"+ {base}/action"]),
         (rrb.TimeSeriesView, base, f"{label} {episode}: discrete cell, state (index)",
          [f"+ {base}/discrete/cell", f"+ {base}/discrete/state"]),
-    ])
+    ], runs=[base])
     return rrb.Vertical(*views, name=label) if views else None
 
 
@@ -68,7 +79,7 @@ def _compare_views(contents: RecordingContents, labels: list[str], first: dict[s
         (rrb.TimeSeriesView, "/runs", "return per policy (first episode of each)", [f"+ {r}/scalars/return" for r in runs]),
         (rrb.TimeSeriesView, "/runs", "speed per policy (first episode of each)", [f"+ {r}/scalars/speed" for r in runs]),
         (rrb.StateTimelineView, "/runs", "action per policy (first episode of each)", [f"+ {r}/action" for r in runs]),
-    ])
+    ], runs=runs)
     return rrb.Vertical(*views, name="compare policies") if views else None
 
 
