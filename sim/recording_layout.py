@@ -101,7 +101,7 @@ def recording_blueprint(contents: RecordingContents) -> rrb.Blueprint:
     ])
     for p in heat_maps:
         below.append(rrb.Spatial3DView(origin="/", contents=["+ /track/walls", "+ /track/finish", f"+ {p}"],
-                                       name=f"{p.rsplit('/', 1)[-1]}: value at rest (learned reward)",
+                                       name=f"{p.rsplit('/', 1)[-1]}: value map",
                                        eye_controls=eye_for_track(contents.track_centre, contents.track_size)))
     left = rrb.Vertical(track, rrb.Tabs(*below, name="results / events"), row_shares=[1, 1]) if below else track
     tabs = ([_compare_views(contents, labels, first)] if len(labels) > 1 else []) + \
