@@ -28,3 +28,15 @@ def test_quick_runs_refuse_results_before_any_work(argv, capsys, tmp_path, monke
     assert main(argv) == 2
     assert "smoke run" in capsys.readouterr().err
     assert not (tmp_path / "results").exists()
+
+
+def test_figure_bands_stay_in_the_possible_range():
+    import numpy as np
+
+    from experiments.mujoco.figure import band
+
+    lo, hi = band(np.array([0.9, 0.1]), np.array([0.3, 0.3]), "finish_rate")
+    np.testing.assert_allclose(lo, [0.6, 0.0])
+    np.testing.assert_allclose(hi, [1.0, 0.4])
+    lo, _ = band(np.array([10.0]), np.array([25.0]), "steps_to_finish")
+    assert lo[0] == 0.0

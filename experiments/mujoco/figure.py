@@ -137,6 +137,12 @@ def summarise(rows: list[dict]) -> dict:
                 (*METRICS, "learn_cpu_seconds")} | {"seeds": len(v)} for k, v in out.items()}
 
 
+def band(mean: np.ndarray, std: np.ndarray, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """Mean -/+ one standard deviation, clipped to what ``metric`` can possibly be."""
+    lo, hi = RANGES[metric]
+    return np.clip(mean - std, lo, hi), np.clip(mean + std, lo, hi)
+
+
 def plot(rows: list[dict], track: str) -> bytes:
     """One panel per metric: the mean over seeds per number of demonstrations, a band of one
     standard deviation (clipped to what the metric can be) and the expert's level."""
@@ -156,10 +162,8 @@ def plot(rows: list[dict], track: str) -> bytes:
                 continue
             mean = np.array([summary[(key, n)][metric][0] for n in ns])
             std = np.array([summary[(key, n)][metric][1] for n in ns])
-            lo, hi = RANGES[metric]
             line, = ax.plot(ns, mean, marker="o", label=label)
-            ax.fill_between(ns, np.clip(mean - std, lo, hi), np.clip(mean + std, lo, hi), alpha=0.15,
-                            color=line.get_color())
+            ax.fill_between(ns, *band(mean, std, metric), alpha=0.15, color=line.get_color())
         ax.axhline(expert[metric], color="k", ls="--", lw=1, label="expert")
         ax.set_xlabel("number of demonstrations")
         ax.set_ylabel(LABELS[metric])
