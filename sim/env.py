@@ -110,7 +110,7 @@ class RacetrackEnv(gym.Env):
         # Per instance: the decision period sets the frame rate.
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / world.decision_period))}
         self.render_mode = render_mode
-        model = self.physics.model
+        model = self.world.model  # the one rendered (the physics model drops the scenery)
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             names = [model.camera(i).name for i in range(model.ncam)]
             raise ValueError(f"camera {camera!r} is not in the world; it has {names}")
