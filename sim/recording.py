@@ -230,6 +230,8 @@ class Recorder:
     def __init__(self, path: str | Path, world: World | None = None, *, application_id: str = "apprentice",
                  recording_id: str | None = None) -> None:
         self.path = Path(path)
+        if str(path).strip() in ("", ".") or self.path.is_dir():
+            raise ValueError(f"recording path {str(path)!r} is a directory, not a file name")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
         os.close(fd)
@@ -351,18 +353,25 @@ class Recorder:
             return self.path
         for logger in self._loggers:
             logger.flush()  # a run that was never ended still gets its series
+        try:
+            self.rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
+            self.rec.flush()
+            self.rec.disconnect()  # finishes the file sink (footer included)
+            publish(self._tmp, self.path)
+        except BaseException:
+            self.abort()  # still open: abort removes the temporary file
+            raise
         self._closed = True
-        self.rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
-        self.rec.flush()
-        self.rec.disconnect()  # finishes the file sink (footer included)
-        return publish(self._tmp, self.path)
+        return self.path
 
     def abort(self) -> None:
         """Drop the recording (no file at ``path``)."""
         if not self._closed:
             self._closed = True
-            self.rec.disconnect()
-            self._tmp.unlink(missing_ok=True)
+            try:
+                self.rec.disconnect()
+            finally:
+                self._tmp.unlink(missing_ok=True)
 
     def __enter__(self) -> "Recorder":
         return self

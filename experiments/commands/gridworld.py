@@ -26,6 +26,7 @@ from experiments.gridworld.records import RunSpec
 from experiments.gridworld.table1_report import read_records, write_reports
 from experiments.gridworld.table1_run import run as run_table1
 from experiments.output import output_dir
+from experiments.preflight import check_output_dir
 
 # (size, regions) rows of Table 1 and the demonstration length by size (section 7.1).
 ROWS = [(16, 16), (16, 64), (16, 256), (24, 64), (24, 144), (24, 576),
@@ -66,6 +67,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "half of epsilon, so that the bound says something)")
     p.add_argument("--epsilon", type=float, default=None, help="error (default: 10%% of the feature range / (1-gamma))")
     p.add_argument("--delta", type=float, default=0.05, help="1 - confidence for the inverse (default 0.05)")
+    p.add_argument("--force-size", action="store_true",
+                   help="build the domain even when its estimated memory exceeds the free memory")
     p.set_defaults(func=print_bound)
 
 
@@ -120,7 +123,7 @@ def _command(target: str) -> str:
 def reproduce_table1(args) -> int:
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
-    out_dir = output_dir(args.output_dir, quick=args.quick, name="table1")
+    out_dir = check_output_dir(output_dir(args.output_dir, quick=args.quick, name="table1"), "--output-dir")
     command = _command("table1")
     records = read_records(out_dir / "table1.csv") if args.resume or args.report_only else []
     if args.report_only and not records:
@@ -149,7 +152,7 @@ def reproduce_table2(args) -> int:
     horizon = 20 if args.quick else 50
     trials = 200 if args.quick else 1000
     specs = [RunSpec(s, r, horizon, seed, trials) for s, r in rows for seed in range(seeds)]
-    out_dir = output_dir(args.output_dir, quick=args.quick, name="table2")
+    out_dir = check_output_dir(output_dir(args.output_dir, quick=args.quick, name="table2"), "--output-dir")
     records: list[dict] = []
     run_specs(specs, table2.run, args.jobs, "table2", lambda spec, result: records.extend(result))
     paths = table2.write_reports(records, out_dir, _command("table2"))
@@ -172,15 +175,20 @@ def _print_summary(records: list[dict]) -> None:
     Console().print(table)
 
 
-def _domain(spec: str):
+def _domain(spec: str, force_size: bool = False):
     kind, _, rest = spec.partition(":")
     if kind == "gridworld":
         from learning.domains import gridworld
+        from learning.resources import gridworld_cost, require_fits
 
         try:
             size, regions = (int(v) for v in rest.split(":"))
         except ValueError:
             raise ValueError(f"--domain gridworld:SIZE:REGIONS, got {spec!r}") from None
+        if size < 1 or regions < 1:
+            raise ValueError(f"--domain gridworld:SIZE:REGIONS needs SIZE >= 1 and REGIONS >= 1, got {spec!r}")
+        if not force_size:
+            require_fits(gridworld_cost(size, regions), "--force-size")
         return gridworld(size, regions)
     if kind == "racetrack":
         import models
@@ -208,10 +216,10 @@ def print_bound(args) -> int:
         raise ValueError(f"--epsilon must be > 0, got {args.epsilon}")
     if not 0.0 < args.delta < 1.0:
         raise ValueError(f"--delta must be in (0, 1), got {args.delta}")
-    domain = _domain(args.domain)
+    domain = _domain(args.domain, args.force_size)
     mdp = domain.mdp
-    F = mdp.F.toarray()
-    lows, highs = F.min(axis=0), F.max(axis=0)
+    F = mdp.F.tocsc()  # per-feature ranges without a dense (S, k) copy
+    lows, highs = F.min(axis=0).toarray().ravel(), F.max(axis=0).toarray().ravel()
     epsilons = [args.epsilon if args.epsilon is not None else 0.1 * max(hi - lo, 1e-12) / (1 - mdp.gamma)
                 for lo, hi in zip(lows, highs)]
     if args.horizon is None:
