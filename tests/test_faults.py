@@ -293,7 +293,7 @@ def test_sigterm_mid_race_leaves_nothing_half_written(tmp_path):
     assert proc.returncode == 143, err
     assert "terminated" in err and "Traceback" not in err
     left = [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
-    assert left == [] and not rrd.exists() and not rrd.with_name("results.json").exists()
+    assert left == [] and not rrd.exists() and not rrd.with_suffix(".results.json").exists()
 
 
 # ---- resource guard -------------------------------------------------------------------------------

@@ -35,6 +35,12 @@ def register(subparsers) -> None:
     p.add_argument("--no-cache", action="store_true", help="estimate the model afresh and do not store it")
     p.add_argument("--holdout-pairs", type=nonnegative_int, default=1000,
                    help="pairs re-rolled for the held-out TV distance (default 1000; 0 skips)")
+    p.add_argument("--model", choices=("demonstrations", "uniform"), default="demonstrations",
+                   help="the learners' model: the uniform estimate with the rows the demonstrations visit "
+                        "re-estimated where the car was (default), or the uniform estimate alone")
+    p.add_argument("--actions", choices=("auto", "inferred", "command"), default="auto",
+                   help="demonstrated actions: the model's best explanation of each step (inferred), the command "
+                        "(command), or inferred for continuous commands and the command otherwise (auto, default)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
     p.add_argument("--force-size", action="store_true",
                    help="estimate the model even when its estimated memory exceeds the free memory")
@@ -69,9 +75,10 @@ def _command_line() -> str:
 def _race(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from experiments.mujoco.demonstration_fit import fit_caption
     from experiments.mujoco.job import RaceConfig, run_race
-    from experiments.registry import METHODS
     from experiments.mujoco.summary import summary_table
+    from experiments.registry import METHODS
 
     if args.method == "list":
         for name, m in sorted(METHODS.items()):
@@ -84,10 +91,11 @@ def _race(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
-        force_size=args.force_size,
+        model=args.model, actions=args.actions, force_size=args.force_size,
     )
     results = run_race(cfg, console=console, command=_command_line())
     console.print(summary_table(results))
+    console.print(fit_caption(results))
     console.print(f"wrote {results['rrd']} (open with `rerun {results['rrd']}`) and {results['results_path']}")
     return 0
 

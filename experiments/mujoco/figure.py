@@ -225,9 +225,8 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
         "per step is total reward over steps, so a finishing episode scores (5 (T - 1) + 200) / T. Learned tables "
         "are sampled, so LPAL's stochastic policies (Eq. 12) run as learned.",
         "* The paper's \"off-roads per step\" is our wall contacts per step (sim's reward-0 event).",
-        "* MMP runs with a constant normalised step of 1000 (`experiments.registry.MMP_OPTIONS`): with the "
-        "learners' default step (10 / sqrt(t)) the subgradient cannot reach the weight scale at which the margin "
-        "loss of Eqs. 8/17 is small, and stops at weights that reward wall contacts.",
+        "* MMP runs with the learners' defaults: cutting planes and DCA on the regularised loss of Eqs. 8/17, "
+        "the regulariser chosen by agreement with the demonstrated actions (`learning.margin`); no step constant.",
         "* Demonstrations are the expert's MuJoCo episodes cut to the paper's 20 steps (racetrack 1). The expert's "
         f"MuJoCo lap takes {expert['steps_to_finish']:.0f} steps, so a demonstration stops before the finish: the "
         "finish feature is never demonstrated (`apprentice race` demonstrates whole episodes instead).",
@@ -260,6 +259,7 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                "policy comes near all three and the LP trades the finish for on-road steps")
         out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio(BOOT_LPAL, 1):.2f} of the expert at "
                    f"n = 1, {walls:.2f} wall contacts per step, finish rate {finish:.2f}): {how}.")
+        out.append(LPAL_NEVER_FINISHES)
     if (MC_LPAL, 1) in summary:
         out.append(f"* Monte Carlo LPAL does not fail here ({ratio(MC_LPAL, 1):.2f} at n = 1): the "
                    "paper's LPAL failure does not carry over. Not isolated; one candidate: the MuJoCo expert touches "
@@ -267,8 +267,10 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                    "feature does not require hitting walls.")
     out.append("* Neither MMP variant improves monotonically with n, and the two are within a seed's spread of each "
                "other.")
-    for entry in (e for e in reversed(METHODS) if "step" in e.options):  # the MMP variants
-        key, label, options = entry.key, entry.label, entry.options
+    import learning
+
+    for entry in (e for e in reversed(METHODS) if e.method.learner in (learning.mmp, learning.bootstrapped_mmp)):
+        key, label = entry.key, entry.label
         runs = [r for r in rows if r["method"] == key]
         stuck = [r for r in runs if r["weights"] and not any(float(x) for x in r["weights"].split())]
         if runs:
@@ -279,12 +281,22 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                            "none of them returned w = 0.")
                 continue
             out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
-                       f"{both} of them returned w = 0, the subgradient's start: none of its "
-                       f"{options['iterations']} constant steps of {options['step']:g} found a lower loss "
-                       f"(Eq. {'17' if key.startswith('boot') else '8'}) than w = 0, and the greedy policy of w = 0 "
-                       "stands still. That is the fixed step size of the subgradient method failing, not the loss "
-                       "preferring w = 0 (learning.mmp's schedule='polyak' finds lower losses on the runs we checked).")
+                       f"{both} of them returned w = 0, whose greedy policy stands still.")
     return out
+
+
+# Measured by `python -m experiments.lpal_bounds` (racetrack-1 model, model seed 0, one
+# demonstration of the `apprentice race` defaults); per-step counts = discounted counts * (1 - gamma).
+LPAL_NEVER_FINISHES = (
+    "* Why bootstrapped LPAL never finishes: its bounds (Eq. 19) are the best count of each feature alone among "
+    "the expert-consistent policies: 0.995 on-road, 0.948 off-road and 0.036 finish per step (the expert's own: "
+    "0.821, 0.144, 0.036). On-road and off-road are complementary (they sum to one per step), so no policy comes "
+    "within 0.47 of both; the LP's worst-case margin (Eq. 20) is set by that trade-off (-0.472 per step, at "
+    "0.524 on-road / 0.476 off-road), and the finish's shortfall, at most 0.036 per step, is never the worst "
+    "feature, so the optimum is indifferent to finishing and the returned policy does not finish (finish count "
+    "0.000). The simplex's sign assumption makes it worse, since the zero-weight off-road feature is sought like "
+    "a reward, but the sign-free game over [F, -F] (`signs='free'`) reaches the same margin and the same counts: "
+    "the failure is the per-feature bounds, not the signs.")
 
 
 def reproduce(args: argparse.Namespace) -> int:

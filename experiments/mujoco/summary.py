@@ -9,10 +9,8 @@ from rich.table import Table
 from experiments.registry import COMPARED
 
 ROWS = ("expert", "learned", COMPARED.key)  # the results.json slots, in table order
-
-
 COLUMNS = ("policy", "reward/step", "÷expert", "steps", "walls/step", "finished",
-           "V model", "V MuJoCo", "error", "on-policy error", "learn s")
+           "V model", "V MuJoCo", "error", "on-policy error", "learn s", "trust")
 
 
 def summary_rows(results: dict[str, Any]) -> list[list[str]]:
@@ -29,6 +27,7 @@ def summary_rows(results: dict[str, Any]) -> list[list[str]]:
             f"{r['predicted_value']:.1f}", f"{r['measured_value']:.1f}±{r['measured_value_se']:.1f}",
             f"{r['value_error']:+.1%}", f"{r.get('on_policy_value_error', float('nan')):+.1%}",
             f"{r['learn_seconds']:.1f}" if "learn_seconds" in r else "",
+            "" if slot == "expert" else ("WARNING" if r.get("trust_warnings") else "ok"),
         ])
     return rows
 
@@ -43,11 +42,21 @@ def summary_title(results: dict[str, Any]) -> str:
             f"{model['holdout_tv_floor_estimate_mean']:.3f})")
 
 
+def trust_notes(results: dict[str, Any]) -> str | None:
+    """The learners whose reward is not to be trusted, and why (None when all are)."""
+    notes = [f"{results[slot].get('method', slot)}: " + "; ".join(results[slot]["trust_warnings"])
+             for slot in ROWS[1:] if results.get(slot, {}).get("trust_warnings")]
+    return "WARNING, the learned reward is not to be trusted: " + " | ".join(notes) if notes else None
+
+
 def summary_markdown(results: dict[str, Any]) -> str:
     """The summary table as Markdown (the recording's ``/results/table``), with the learned weights."""
     lines = [f"**{summary_title(results)}**", "", "| " + " | ".join(COLUMNS) + " |",
              "|" + "|".join("---" for _ in COLUMNS) + "|"]
     lines += ["| " + " | ".join(row) + " |" for row in summary_rows(results)]
+    notes = trust_notes(results)
+    if notes:
+        lines += ["", notes]
     weights = [(slot, results[slot]["weights"]) for slot in ROWS[1:] if results.get(slot, {}).get("weights")]
     if weights:
         lines += ["", "Learned reward weights (on-road step, off-road step, finish; the expert's: 5, 0, 200):", ""]
@@ -62,6 +71,9 @@ def summary_table(results: dict[str, Any]) -> Table:
         t.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
     for row in summary_rows(results):
         t.add_row(*row)
+    notes = trust_notes(results)
+    if notes:
+        t.caption = notes
     return t
 
 
