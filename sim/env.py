@@ -90,8 +90,9 @@ class RacetrackEnv(gym.Env):
         if action_mode not in ("discrete", "continuous"):
             raise ValueError(f"action_mode must be 'discrete' or 'continuous', got {action_mode!r}")
         self.action_mode = action_mode
-        if max_steps is not None and max_steps < 1:
-            raise ValueError(f"max_steps must be >= 1 or None (no limit of its own), got {max_steps}")
+        if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer))
+                                      or max_steps < 1):
+            raise ValueError(f"max_steps must be an integer >= 1 or None (no limit of its own), got {max_steps!r}")
         self.max_steps = None if max_steps is None else int(max_steps)
         if action_mode == "discrete":
             self.action_space = gym.spaces.Discrete(N_ACTIONS)
