@@ -396,7 +396,5 @@ def test_solver_failure_is_one_line(monkeypatch, capsys):
 
 @pytest.mark.parametrize("bad", [2.5, "200", True, 0])
 def test_env_max_steps_must_be_a_positive_integer(bad):
-    import sim
-
     with pytest.raises(ValueError, match="max_steps must be an integer >= 1"):
         sim.RacetrackEnv("tiny", max_steps=bad)
