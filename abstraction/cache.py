@@ -20,7 +20,6 @@ import io
 import json
 import logging
 import os
-import tempfile
 import time
 import zipfile
 import zlib
@@ -30,7 +29,7 @@ from typing import Any, Iterator
 import numpy as np
 import scipy.sparse as sp
 
-from sim.files import atomic_write_bytes
+from sim.files import atomic_write_bytes, directory_problem
 
 FORMAT = "apprentice.model/2"  # bumped whenever the stored arrays change
 log = logging.getLogger("apprentice.cache")
@@ -155,17 +154,10 @@ def load_npz(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]] |
 
 def check_cache_dir(directory: str | Path) -> Path:
     """Create ``directory`` if needed and prove it writable (ValueError naming it otherwise)."""
-    directory = Path(directory)
-    if directory.exists() and not directory.is_dir():
-        raise ValueError(f"model cache directory {directory} is not a directory")
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=directory)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise ValueError(f"model cache directory {directory} is not writable ({exc.strerror or exc})") from None
-    return directory
+    problem = directory_problem(directory)
+    if problem:
+        raise ValueError(f"model cache directory {directory} is {problem}")
+    return Path(directory)
 
 
 @contextlib.contextmanager

@@ -7,21 +7,15 @@ a file) fails here, in a second, with the flag and the path in the message.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
+
+from sim.files import directory_problem
 
 
 def _probe_directory(directory: Path, flag: str, what: str) -> None:
-    """Create ``directory`` if needed and prove that a file can be made in it."""
-    if directory.exists() and not directory.is_dir():
-        raise ValueError(f"{flag} {what}: {directory} is not a directory")
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=directory)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise ValueError(f"{flag} {what}: cannot write in {directory} ({exc.strerror or exc})") from None
+    problem = directory_problem(directory)
+    if problem:
+        raise ValueError(f"{flag} {what}: {directory} is {problem}")
 
 
 def check_output_file(path: str | Path, flag: str) -> Path:

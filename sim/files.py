@@ -29,6 +29,22 @@ def publish(tmp: str | Path, path: str | Path) -> Path:
     return Path(path)
 
 
+def directory_problem(directory: str | Path) -> str | None:
+    """Create ``directory`` if needed and prove a file can be made in it: None if so, else why not
+    (for a check before the work, so that a run does not fail only at its save)."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        return "not a directory"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=directory)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return f"not writable ({exc.strerror or exc})"
+    return None
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically (temporary file, fsync, rename); returns the path."""
     path = Path(path)
