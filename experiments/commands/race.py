@@ -15,7 +15,8 @@ from experiments.argtypes import nonnegative_int, positive_int
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "race", help="estimate the discrete model from MuJoCo, learn from demonstrations, race the table policy")
-    p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
+    p.add_argument("--track", default="racetrack-1",
+                   help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file (default racetrack-1)")
     p.add_argument("--demos", type=nonnegative_int, default=1, help="expert demonstrations recorded in MuJoCo (default 1)")
     p.add_argument("--demonstrations", type=Path, metavar="FILE",
                    help="use recorded demonstrations (.npz of `apprentice drive --demonstrations`) instead")
@@ -44,7 +45,8 @@ def register(subparsers) -> None:
     p.add_argument("--force-size", action="store_true",
                    help="estimate the model even when its estimated memory exceeds the free memory")
     p.add_argument("--rerun", type=Path, metavar="PATH",
-                   help="the Rerun recording (default runs/race.rrd; results.json is written beside it)")
+                   help="the Rerun recording (default runs/race.rrd); the results go beside it, named after it "
+                        "(runs/race.results.json)")
     p.set_defaults(func=_race)
 
 
@@ -61,7 +63,8 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: min(2, cores))")
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default results/; with --quick runs/mujoco-quick/, not committed)")
     p.set_defaults(func=_reproduce)
 
 
