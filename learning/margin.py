@@ -47,7 +47,7 @@ import scipy.sparse as sp
 from .errors import SolverError
 from .mdp import MDP, FixedRows
 from .planning import Plan, solve
-from .trust import q_agreement
+from .trust import AGREEMENT_THRESHOLD, q_agreement
 
 EXPERT_SETS = ("monte-carlo", "hard")
 RHO_PATH = tuple(10.0 ** -np.arange(0, 7, 2))
@@ -250,7 +250,9 @@ def _starts(prob: MarginProblem) -> list[tuple]:
     a rarely reached feature (a finish line past the demonstrated steps) with no gradient.
     Besides it, the best expert-consistent policy for each reward +-e_i (each feature's
     extreme continuation) is a start, for up to ``_MULTI_START_FEATURES`` features; the fit
-    keeps whichever agrees best with the demonstrations.
+    keeps whichever agrees best with the demonstrations. The other starts are only tried when
+    the first one's policy takes fewer of the demonstrated actions than the trust report's
+    threshold (:data:`learning.trust.AGREEMENT_THRESHOLD`).
     """
     starts = [_start(prob)]
     k = prob.mdp.n_features
@@ -299,7 +301,10 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
         key = (not np.any(one.u), -round(chosen["agreement"], 12), chosen["objective"])
         if best is None or key < best[0]:
             best = (key, one)
-        if not key[0] and chosen["agreement"] >= _max_agreement(run) - 1e-12:
+        # the restarts are a fallback for a fit the trust report would reject: a trusted first
+        # fit is kept as it is
+        if not key[0] and (chosen["agreement"] >= _max_agreement(run) - 1e-12
+                           or len(firsts) == 1 and chosen["agreement"] >= AGREEMENT_THRESHOLD):
             prob._max_agree = run._max_agree
             break
         prob._max_agree = run._max_agree
