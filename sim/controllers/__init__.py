@@ -1,5 +1,6 @@
 """Hand-written controllers for ``sim.drive`` (callables from observation to action)."""
 
 from .centerline import CenterlineDriver
+from .plan_tracker import PlanTracker
 
-__all__ = ["CenterlineDriver"]
+__all__ = ["CenterlineDriver", "PlanTracker"]

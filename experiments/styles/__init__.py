@@ -1,0 +1,1 @@
+"""Driving styles in the experiments: style demonstrators, their scores, ``reproduce styles``."""
