@@ -153,41 +153,47 @@ def track_geometry(states: RacetrackStates, *, segments: int = SEGMENTS) -> Trac
     ahead = np.where(j[:, None] >= 0, heading[np.maximum(j, 0)], 0.0)
     turning = (np.linalg.norm(ahead, axis=1) > 0) & (np.sum(heading * ahead, axis=1) < np.cos(np.radians(CORNER_DEGREES)))
     turning |= (j < 0) & ~states.is_finish_cell  # a wall straight ahead: the road turns
-    h1 = heading
 
     start = [states.cell_index(c) for c in states.track.start_cells] or [int(np.argmax(dist))]
     d0 = max(float(np.max(dist[start])), 1.0)
     progress = np.clip(1.0 - dist / d0, 0.0, 1.0 - 1e-12)
     segment = np.floor(progress * segments).astype(np.int64)
 
-    # wall distance: Chebyshev rings of off-road cells (outside the map is off-road)
-    wall = np.full(n, 3, dtype=np.int64)
-    for r in (2, 1):
-        touches = np.zeros(n, dtype=bool)
-        for dx in range(-r, r + 1):
-            for dy in range(-r, r + 1):
-                touches |= ~road[ys + pad + dy, xs + pad + dx]
-        wall[touches] = r
-
-    # lateral room along the normals of the heading, in half-cell steps from the centre
-    def room(normal: np.ndarray) -> np.ndarray:
-        out = np.zeros(n)
-        alive = np.ones(n, dtype=bool)
-        centre = cells + 0.5
-        for k in range(1, 41):
-            p = np.floor(centre + normal * 0.5 * k).astype(np.int64)
-            inside = (p[:, 0] + pad >= 0) & (p[:, 1] + pad >= 0) & (p[:, 0] + pad < w) & (p[:, 1] + pad < h)
-            ok = np.zeros(n, dtype=bool)
-            ok[inside] = road[p[inside, 1] + pad, p[inside, 0] + pad]
-            alive &= ok
-            out += 0.5 * alive
-        return out
-
-    left_normal = np.stack([-h1[:, 1], h1[:, 0]], axis=1)
-    left, right = room(left_normal), room(-left_normal)
+    wall = _wall_distance(road, xs + pad, ys + pad)
+    left_normal = np.stack([-heading[:, 1], heading[:, 0]], axis=1)
+    left, right = _room(road, cells, pad, left_normal), _room(road, cells, pad, -left_normal)
     total = left + right
     offset = np.where(total > 0, (right - left) / np.where(total > 0, total, 1.0), 0.0)
     return TrackGeometry(dist, heading, turning, segment, wall, offset)
+
+
+def _wall_distance(road: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    """Chebyshev distance (1, 2 or 3 = farther) of grid cells ``(gx, gy)`` to off-road."""
+    wall = np.full(gx.size, 3, dtype=np.int64)
+    for r in (2, 1):
+        touches = np.zeros(gx.size, dtype=bool)
+        for dx in range(-r, r + 1):
+            for dy in range(-r, r + 1):
+                touches |= ~road[gy + dy, gx + dx]
+        wall[touches] = r
+    return wall
+
+
+def _room(road: np.ndarray, cells: np.ndarray, pad: int, normal: np.ndarray) -> np.ndarray:
+    """Road length (cells, half-cell steps) from each cell centre along ``normal`` (n, 2)."""
+    h, w = road.shape
+    n = cells.shape[0]
+    out = np.zeros(n)
+    alive = np.ones(n, dtype=bool)
+    centre = cells + 0.5
+    for k in range(1, 41):
+        p = np.floor(centre + normal * 0.5 * k).astype(np.int64) + pad
+        inside = (p[:, 0] >= 0) & (p[:, 1] >= 0) & (p[:, 0] < w) & (p[:, 1] < h)
+        ok = np.zeros(n, dtype=bool)
+        ok[inside] = road[p[inside, 1], p[inside, 0]]
+        alive &= ok
+        out += 0.5 * alive
+    return out
 
 
 def rich_feature_names(segments: int = SEGMENTS) -> tuple[str, ...]:
