@@ -1,4 +1,12 @@
-"""``apprentice drive``: the centerline driver in the MuJoCo racetrack, recorded with Rerun."""
+"""``apprentice drive``: a driver in the MuJoCo racetrack, recorded with Rerun.
+
+``--controller centerline`` (default) is the map-only centerline driver (discrete
+commands); ``--controller style:NAME`` is a driving style's demonstrator: the optimal
+policy of the estimated model under the style's weights on the rich basis, driven with
+continuous commands by ``sim.controllers.PlanTracker`` (the model is estimated with
+``--samples`` rollouts per pair, or loaded from the cache). ``--demonstrations FILE``
+saves what was driven for ``apprentice race --demonstrations FILE``.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +19,13 @@ from pathlib import Path
 def register(subparsers) -> None:
     p = subparsers.add_parser("drive", help="drive the centerline driver in the MuJoCo racetrack (Rerun recording)")
     p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
+    p.add_argument("--controller", default="centerline", metavar="NAME",
+                   help="centerline (default) or style:NAME, a driving style's demonstrator with continuous "
+                        "commands (styles: cautious, racer, keep-right, or style:FILE.json)")
+    p.add_argument("--samples", type=int, default=20,
+                   help="with style:NAME, rollouts per (state, action) of the estimated model (default 20)")
+    p.add_argument("--cache-dir", type=Path, default=None,
+                   help="with style:NAME, the model cache (default $APPRENTICE_CACHE_DIR or runs/cache)")
     p.add_argument("--episodes", type=int, default=20, help="seeded episodes (default 20)")
     p.add_argument("--seed", type=int, default=0, help="episode i is seeded seed + i (default 0)")
     p.add_argument("--speed-limit", type=float, default=1.0, help="cells per decision period, at most 2 (default 1)")
@@ -37,19 +52,29 @@ def _drive(args: argparse.Namespace) -> int:
     # Not a terminal (a pipe, a log file): do not wrap the table at 80 columns.
     console = Console(width=None if sys.stdout.isatty() else 120)
     env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start)
-    driver = CenterlineDriver(env.track, speed_limit=args.speed_limit)
+    if args.controller == "centerline":
+        driver, label, meta = CenterlineDriver(env.track, speed_limit=args.speed_limit), "centerline", {
+            "controller": "CenterlineDriver", "speed_limit": args.speed_limit}
+    elif args.controller.startswith("style:"):
+        from experiments.styles.demonstrator import style_controller
+
+        env, driver, meta = style_controller(env, args.controller[len("style:"):], samples=args.samples,
+                                              cache_dir=args.cache_dir or "default")
+        label = args.controller.replace(":", "-")
+    else:
+        raise ValueError(f"--controller must be centerline or style:NAME, got {args.controller!r}")
     if args.mjcf:
         env.world.save_xml(args.mjcf)
         console.print(f"wrote {args.mjcf} (open with `python -m mujoco.viewer --mjcf={args.mjcf}`)")
     t0 = time.perf_counter()
     if args.rerun:
         with Recorder(args.rerun, env.world) as rec:
-            trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, recorder=rec, label="centerline")
+            trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, recorder=rec, label=label)
     else:
-        trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, label="centerline")
+        trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, label=label)
     elapsed = time.perf_counter() - t0
 
-    table = Table(title=f"Centerline driver on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
+    table = Table(title=f"{meta['controller']} on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
     for col in ("episode", "seed", "steps", "finished", "return", "reward/step", "wall contacts/step"):
         table.add_column(col, justify="right")
     for t in trajs:
@@ -73,8 +98,7 @@ def _drive(args: argparse.Namespace) -> int:
         console.print(f"wrote {args.rerun} (open with `rerun {args.rerun}`)")
     if args.demonstrations:
         save_demonstrations(args.demonstrations, trajs, metadata={
-            **env.world.settings(), "controller": "CenterlineDriver", "speed_limit": args.speed_limit,
-            "episodes": args.episodes, "seed": args.seed,
+            **env.world.settings(), **meta, "episodes": args.episodes, "seed": args.seed,
         })
         console.print(f"wrote {args.demonstrations}")
     env.close()

@@ -32,6 +32,12 @@ def register(subparsers) -> None:
     p.add_argument("--no-cache", action="store_true", help="estimate the model afresh and do not store it")
     p.add_argument("--holdout-pairs", type=int, default=1000,
                    help="pairs re-rolled for the held-out TV distance (default 1000; 0 skips)")
+    p.add_argument("--style", metavar="NAME",
+                   help="learn a driving style instead of the paper's expert: a shipped style "
+                        "(cautious, racer, keep-right) or a style .json file; see docs/race.md")
+    p.add_argument("--demonstrator", choices=("tracker", "table"), default="tracker",
+                   help="with --style: drive the style's plan with continuous commands (tracker, default) "
+                        "or as the discrete table (table)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
     p.add_argument("--rerun", type=Path, metavar="PATH",
                    help="the Rerun recording (default runs/race.rrd; results.json is written beside it)")
@@ -75,6 +81,14 @@ def _race(args: argparse.Namespace) -> int:
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
     )
+    if args.style:
+        from experiments.mujoco.style_race import run_style_race, style_summary_table
+
+        results = run_style_race(cfg, args.style, demonstrator=args.demonstrator, console=console,
+                                 command=_command_line())
+        console.print(style_summary_table(results))
+        console.print(f"wrote {results['rrd']} (open with `rerun {results['rrd']}`) and {results['results_path']}")
+        return 0
     results = run_race(cfg, console=console, command=_command_line())
     console.print(summary_table(results))
     console.print(f"wrote {results['rrd']} (open with `rerun {results['rrd']}`) and {results['results_path']}")

@@ -103,3 +103,22 @@ def style_scores(trajectories: Sequence, discretizer, domain: RacetrackDomain, *
         se = 0.0
     return StyleScores(value, se, mu.mean(axis=0) / (1.0 - e), g, float(np.mean([t.finished for t in trajectories])),
                        float(np.mean([t.steps for t in trajectories])))
+
+
+def style_controller(env, style_name: str, *, samples: int = 20, seed: int = 0, cache_dir="default"):
+    """``(continuous env, PlanTracker, metadata)``: ``style_name``'s demonstrator on ``env``'s
+    estimated model (``abstraction.estimate_model``, cached), for ``apprentice drive``."""
+    import abstraction
+    from learning.domains.racetrack_styles import load_style
+
+    style = load_style(style_name)
+    if samples < 1:
+        raise ValueError(f"--samples must be >= 1, got {samples}")
+    _, report = abstraction.estimate_model(env, samples=samples, seed=seed, jobs=1, cache_dir=cache_dir)
+    plan = style_plan(style_domain(report.domain, style))
+    disc = abstraction.Discretizer.for_env(env)
+    cenv = continuous_env(env)
+    env.close()
+    meta = {"controller": f"PlanTracker of style {style.name!r}", "style": style.name,
+            "style_weights": style.weights, "action_mode": "continuous", "model_samples": samples, "model_seed": seed}
+    return cenv, PlanTracker(plan, disc), meta
