@@ -1,0 +1,262 @@
+"""``apprentice reproduce styles``: learning driving styles from n demonstrations (a Fig. 7 for styles).
+
+For each style (``learning/domains/styles``) and each setting:
+
+* ``racetrack`` (the discrete model of section 7.4 with the rich basis): the demonstrator is
+  the style's optimal policy; seed ``i`` samples ``max_trajectories`` demonstrations of
+  ``DEMO_LENGTH`` steps from it (``learning.sample_trajectories``); for n = 1..N every
+  method learns from the first n, and its policy is scored exactly: its value under the
+  style's true weights divided by the demonstrator's (``learning.policy_value``);
+* ``mujoco`` (the model estimated from MuJoCo, rich basis): the demonstrator is the style's
+  optimal policy of the estimated model driven with continuous commands by
+  ``sim.controllers.PlanTracker``; seed ``i`` records ``max_trajectories`` whole episodes
+  (start to finish); every method learns from the first n; its greedy table (sampled for
+  the stochastic LPAL policies) drives ``episodes`` seeded MuJoCo episodes, the same seeds
+  as the demonstrator's own reference episodes, and is scored by the ratio of race values
+  under the style's reward and by the distance of feature expectations
+  (:mod:`experiments.styles.demonstrator`).
+
+The paper's expert (optimal under (5, 0, 200), what the three features alone describe) is
+scored the same way, as the line a learner that ignored the style would reach.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import learning
+from experiments import registry
+from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, stamp
+from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
+from learning.domains.racetrack_styles import load_style, style_names
+
+SETTINGS = ("racetrack", "mujoco")
+DEFAULT_METHODS = ("bootstrapped-mmp", "mmp", "bootstrapped-lpal", "lpal")
+STOCHASTIC = {"lpal", "bootstrapped-lpal"}  # policies sampled in MuJoCo (Eq. 12 mixtures)
+QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
+DEMO_SEED = 2_000_000
+FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
+          "learn_seconds", "finish_rate"]
+
+
+def register(reproduce_subparsers) -> None:
+    p = reproduce_subparsers.add_parser("styles", help="driving styles learned from n demonstrations "
+                                                       "(discrete racetrack and MuJoCo), results/styles.*")
+    p.add_argument("--quick", action="store_true", help="a smoke run: 1 seed, n = 1..2, 5 MuJoCo episodes")
+    p.add_argument("--track", default="racetrack-1", help="track (default racetrack-1)")
+    p.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
+    p.add_argument("--settings", nargs="+", choices=SETTINGS, default=list(SETTINGS), help="default: both")
+    p.add_argument("--seeds", type=int, default=10, help="seeds (default 10)")
+    p.add_argument("--max-trajectories", type=int, default=10, help="n = 1..this many demonstrations (default 10)")
+    p.add_argument("--n", type=int, nargs="+", default=None, help="explicit n values (instead of 1..max)")
+    p.add_argument("--episodes", type=int, default=20, help="MuJoCo episodes per learned policy (default 20)")
+    p.add_argument("--samples", type=int, default=20, help="rollouts per (state, action) for the model (default 20)")
+    p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
+                   help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
+    p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.quick:
+        for k, v in QUICK.items():
+            setattr(args, k, v)
+    styles = args.styles or style_names()
+    for s in styles:
+        load_style(s)  # unknown names fail before any work
+    for m in args.methods:
+        registry.method(m)
+    if args.seeds < 1 or args.max_trajectories < 1 or args.episodes < 1:
+        raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
+    ns = sorted(set(args.n)) if args.n else list(range(1, args.max_trajectories + 1))
+    if min(ns) < 1:
+        raise ValueError("--n values must be >= 1")
+    command = "apprentice " + " ".join(sys.argv[1:]) if len(sys.argv) > 1 else "apprentice reproduce styles"
+    rows, refs = [], []
+    t0 = time.perf_counter()
+    for setting in args.settings:
+        run = _racetrack if setting == "racetrack" else _mujoco
+        for style in styles:
+            r, ref = run(args, load_style(style), ns)
+            rows += r
+            refs.append(ref)
+            print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
+    write_outputs(args.out, rows, refs, command, quick=args.quick)
+    return 0
+
+
+# ---- the two settings ------------------------------------------------------------------------
+
+def _learn(method: str, mdp, demos, ctx, setting: str):
+    m = registry.method(method)
+    options = registry.MMP_OPTIONS["racetrack" if setting == "racetrack" else "mujoco"].get(method, {})
+    out = m.learn(mdp, demos, ctx, options)
+    return out.policy, out.seconds
+
+
+def _racetrack(args, style, ns):
+    from experiments.styles.demonstrator import style_domain, style_plan
+    from learning.domains.racetrack import TRUE_WEIGHTS, racetrack
+    import models
+
+    base = racetrack(models.load_track(args.track))
+    dom = style_domain(base, style)
+    plan = style_plan(dom)
+    best = learning.policy_value(dom.mdp, plan, dom.weights)
+    paper = learning.plan(base.mdp, TRUE_WEIGHTS)
+    ref = {"setting": "racetrack", "style": style.name, "demonstrator_value": best,
+           "paper_expert_ratio": learning.policy_value(dom.mdp, paper, dom.weights) / best}
+    length = PAPER_DEMO_LENGTH.get(args.track, 20)
+    rows = []
+    for seed in range(args.seeds):
+        demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
+        for n in ns:
+            for method in args.methods:
+                policy, secs = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates), "racetrack")
+                v = learning.policy_value(dom.mdp, policy, dom.weights)
+                mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
+                rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
+                             "ratio": v / best, "value": v, "demonstrator_value": best,
+                             "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs,
+                             "finish_rate": float("nan")})
+    return rows, ref
+
+
+def _mujoco(args, style, ns):
+    import abstraction
+    import sim
+    from experiments.styles.demonstrator import continuous_env, drive_style, style_domain, style_plan, style_scores
+    from learning.domains.racetrack import TRUE_WEIGHTS
+    from learning.domains.racetrack_features import state_action_features
+
+    env = sim.RacetrackEnv(args.track, max_steps=200)
+    cenv = continuous_env(env)
+    disc = abstraction.Discretizer.for_env(env)
+    mdp, report = abstraction.estimate_model(env, samples=args.samples, seed=0, jobs=1)
+    dom = style_domain(report.domain, style)
+    plan = style_plan(dom)
+    table = state_action_features(dom.states)
+
+    def score(policy=None, stochastic=False, trajs=None):
+        if trajs is None:
+            ctl = abstraction.TablePolicy(policy, disc, mode="sample" if stochastic else "greedy")
+            trajs = sim.drive(env, ctl, episodes=args.episodes, seed=0)
+        return style_scores(trajs, disc, dom, sa_features=table)
+
+    demonstrator = score(trajs=drive_style(cenv, disc, plan, episodes=args.episodes, seed=0))
+    paper = score(learning.plan(mdp, TRUE_WEIGHTS))
+    ref = {"setting": "mujoco", "style": style.name, "demonstrator_value": demonstrator.value,
+           "paper_expert_ratio": paper.value / demonstrator.value}
+    rows = []
+    for seed in range(args.seeds):
+        demos = drive_style(cenv, disc, plan, episodes=max(ns), seed=DEMO_SEED + 1000 * seed)
+        pairs = abstraction.discretize_demonstrations(demos, disc)
+        for n in ns:
+            for method in args.methods:
+                policy, secs = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates), "mujoco")
+                sc = score(policy, method in STOCHASTIC)
+                rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
+                             "ratio": sc.value / demonstrator.value, "value": sc.value,
+                             "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
+                             "learn_seconds": secs, "finish_rate": sc.finish_rate})
+    env.close()
+    cenv.close()
+    return rows, ref
+
+
+# ---- outputs ---------------------------------------------------------------------------------
+
+def summarise(rows: list[dict]) -> dict:
+    """(setting, style, method, n) -> (mean ratio, std, mean distance, mean learn s, runs)."""
+    out: dict = {}
+    for r in rows:
+        out.setdefault((r["setting"], r["style"], r["method"], r["n"]), []).append(r)
+    return {k: (float(np.mean([r["ratio"] for r in v])), float(np.std([r["ratio"] for r in v])),
+                float(np.mean([r["feature_distance"] for r in v])), float(np.mean([r["learn_seconds"] for r in v])),
+                len(v)) for k, v in out.items()}
+
+
+def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *, quick: bool = False) -> None:
+    """``styles.csv`` (every run), ``styles.md`` (the table) and ``styles.png`` (the figure)."""
+    name = "styles-quick" if quick else "styles"
+    out.mkdir(parents=True, exist_ok=True)
+    header = stamp(command)
+    atomic_write_text(out / f"{name}.csv", csv_text(rows, FIELDS, header=header.strip("_")))
+    atomic_write_text(out / f"{name}.md", _markdown(rows, refs, header))
+    atomic_write_bytes(out / f"{name}.png", _figure(rows, refs))
+    print(f"wrote {out / name}.csv, .md, .png")
+
+
+def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
+    summary = summarise(rows)
+    lines = [f"# Driving styles learned from n demonstrations\n", header, "",
+             "Ratio of the learned policy's true style return to the demonstrator's (mean ± std over seeds; "
+             "racetrack: exact values in the discrete model; MuJoCo: race values of seeded MuJoCo episodes), "
+             "and the mean distance |mu - mu_demo| of feature expectations. `paper's expert`: the optimal policy "
+             "under (5, 0, 200), scored under the style.", ""]
+    for ref in refs:
+        keys = sorted({k for k in summary if k[0] == ref["setting"] and k[1] == ref["style"]}, key=lambda k: (k[2], k[3]))
+        if not keys:
+            continue
+        ns = sorted({k[3] for k in keys})
+        methods = list(dict.fromkeys(k[2] for k in keys))
+        lines.append(f"## {ref['setting']}, style {ref['style']} (demonstrator's value {ref['demonstrator_value']:.1f}; "
+                     f"paper's expert: {ref['paper_expert_ratio']:.3f} of it)\n")
+        table = []
+        for m in methods:
+            cells = []
+            for n in ns:
+                s = summary.get((ref["setting"], ref["style"], m, n))
+                cells.append("" if s is None else f"{s[0]:.3f} ± {s[1]:.3f} ({s[2]:.0f})")
+            secs = np.mean([summary[k][3] for k in keys if k[2] == m])
+            table.append([m, *cells, f"{secs:.1f}"])
+        table.append(["demonstrator", *["1.000" for _ in ns], ""])
+        table.append(["paper's expert", *[f"{ref['paper_expert_ratio']:.3f}" for _ in ns], ""])
+        lines += [markdown_table(["method", *[f"n={n}" for n in ns], "learn s"], table), ""]
+    return "\n".join(lines) + "\n"
+
+
+def _figure(rows: list[dict], refs: list[dict]) -> bytes:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (integer ticks)
+
+    summary = summarise(rows)
+    settings = list(dict.fromkeys(r["setting"] for r in refs))
+    styles = list(dict.fromkeys(r["style"] for r in refs))
+    fig, axes = plt.subplots(len(settings), len(styles), figsize=(4.2 * len(styles), 3.4 * len(settings)),
+                             squeeze=False, sharey=True)
+    for i, setting in enumerate(settings):
+        for j, style in enumerate(styles):
+            ax = axes[i][j]
+            keys = [k for k in summary if k[0] == setting and k[1] == style]
+            for m in dict.fromkeys(k[2] for k in keys):
+                ns = sorted(k[3] for k in keys if k[2] == m)
+                mean = np.array([summary[(setting, style, m, n)][0] for n in ns])
+                std = np.array([summary[(setting, style, m, n)][1] for n in ns])
+                ax.plot(ns, mean, marker="o", ms=3, label=registry.method(m).label)
+                ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
+            ax.axhline(1.0, color="k", lw=1.2, label="demonstrator")
+            ref = next(r for r in refs if r["setting"] == setting and r["style"] == style)
+            ax.axhline(ref["paper_expert_ratio"], color="grey", ls="--", lw=1, label="paper's expert")
+            ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'})", fontsize=10)
+            ax.set_xlabel("demonstrations n")
+            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+            if j == 0:
+                ax.set_ylabel("style return / demonstrator's")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
