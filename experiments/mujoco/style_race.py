@@ -31,7 +31,9 @@ import numpy as np
 
 import abstraction
 import learning
+import models
 import sim
+from abstraction.cost import estimation_cost
 from experiments import registry
 from experiments.mujoco.job import (
     COMPARED, DEMO_SEED, Demonstrations, PolicyRun, RaceConfig, Stages, _Counting, _estimate, _learn,
@@ -43,6 +45,7 @@ from experiments.styles.demonstrator import continuous_env, style_domain, style_
 from learning.domains.racetrack import TRUE_WEIGHTS
 from learning.domains.racetrack_features import state_action_features
 from learning.domains.racetrack_styles import load_style
+from learning.resources import require_fits
 from sim.controllers import PlanTracker
 
 DEMONSTRATORS = ("tracker", "table")
@@ -70,12 +73,15 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
                                "style": {"name": style.name, "description": style.description,
                                          "weights": style.weights, "demonstrator": demonstrator}}
     rrd = cfg.rrd_path
+    if not cfg.force_size:  # as run_race: a track too large is refused before its world is built
+        require_fits(estimation_cost(models.load_track(cfg.track), cfg.samples, cfg.holdout_pairs, jobs=cfg.jobs),
+                     "--force-size")
     with Stages(console) as stages:
         with stages.stage("build world", 1):
             env = sim.RacetrackEnv(cfg.track, max_steps=cfg.max_steps, start=cfg.start)
             cenv = continuous_env(env)
             disc = abstraction.Discretizer.for_env(env)
-            loaded = None if cfg.demonstrations is None else _load_demonstrations(cfg.demonstrations, env.track.name)
+            loaded = None if cfg.demonstrations is None else _load_demonstrations(cfg.demonstrations, env.world)
         mdp, report = _estimate(cfg, env, stages)
         results["model"] = {**report.summary(), "cache_path": str(report.cache_path) if report.cache_path else None}
         domain = style_domain(report.domain, style)

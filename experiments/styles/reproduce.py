@@ -36,8 +36,7 @@ from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
 from learning.domains.racetrack_styles import load_style, style_names
 
 SETTINGS = ("racetrack", "mujoco")
-DEFAULT_METHODS = ("bootstrapped-mmp", "mmp", "bootstrapped-lpal", "lpal")
-STOCHASTIC = {"lpal", "bootstrapped-lpal"}  # policies sampled in MuJoCo (Eq. 12 mixtures)
+DEFAULT_METHODS = tuple(e.method.name for e in registry.MUJOCO_FIG7)  # Fig. 7's four learners
 QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
 DEMO_SEED = 2_000_000
 FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
@@ -91,6 +90,11 @@ def _run(args: argparse.Namespace) -> int:
 
 
 # ---- the two settings ------------------------------------------------------------------------
+
+def _stochastic(method: str) -> bool:
+    """LPAL's policies are mixtures (Eq. 12): sampled in MuJoCo, the others run greedily."""
+    return registry.method(method).learner in (learning.lpal, learning.bootstrapped_lpal)
+
 
 def _learn(method: str, mdp, demos, ctx, setting: str):
     m = registry.method(method)
@@ -159,7 +163,7 @@ def _mujoco(args, style, ns):
         for n in ns:
             for method in args.methods:
                 policy, secs = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates), "mujoco")
-                sc = score(policy, method in STOCHASTIC)
+                sc = score(policy, _stochastic(method))
                 rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": sc.value / demonstrator.value, "value": sc.value,
                              "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
