@@ -5,7 +5,7 @@ PEERS_VENV ?= .venv-peers
 PEERS_PY := $(PEERS_VENV)/bin/python
 PEERS_STAMP := $(PEERS_VENV)/.installed
 
-.PHONY: run test test-slow bench bench-peers reproduce install clean
+.PHONY: run run-style test test-slow bench bench-peers reproduce install clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -19,6 +19,9 @@ install: $(STAMP)
 
 run: $(STAMP)
 	$(VENV)/bin/apprentice race
+
+run-style: $(STAMP)
+	$(VENV)/bin/apprentice race --style cautious
 
 test: $(STAMP)
 	$(PY) -m pytest -q
