@@ -30,3 +30,20 @@ def test_reproduce_styles_refuses_unknown_names(capsys):
     assert main(["reproduce", "styles", "--styles", "nascar"]) == 2
     assert "unknown style" in capsys.readouterr().err
     assert main(["reproduce", "styles", "--methods", "best-guess"]) == 2
+
+
+def test_claims_check_the_target_on_the_numbers():
+    from experiments.styles.reproduce import claims
+
+    def row(style, method, ratio, seed):
+        return {"setting": "mujoco", "style": style, "method": method, "n": 1, "seed": seed, "ratio": ratio,
+                "feature_distance": 0.0, "learn_seconds": 1.0}
+
+    refs = [{"setting": "mujoco", "style": "a"}, {"setting": "mujoco", "style": "b"}]
+    rows = [row("a", "bootstrapped-mmp", 0.97, 0), row("a", "bootstrapped-mmp", 0.95, 1), row("a", "mmp", 0.5, 0),
+            row("b", "bootstrapped-mmp", 0.99, 0), row("b", "mmp", 0.999, 0)]
+    (line,) = claims(rows, refs)
+    assert "a 0.960 (Monte Carlo MMP 0.500)" in line and "every style: met" in line
+    assert "beats Monte Carlo in every style: no" in line
+    rows[0]["ratio"] = 0.90
+    assert "not met" in claims(rows, refs)[0]

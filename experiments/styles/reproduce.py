@@ -196,9 +196,35 @@ def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *
     print(f"wrote {out / name}.csv, .md, .png")
 
 
+def claims(rows: list[dict], refs: list[dict]) -> list[str]:
+    """The issue's target, checked on the numbers: bootstrapped MMP from ONE demonstration earns
+    >= 0.95 of the demonstrator in every style, with Monte Carlo MMP beside it."""
+    summary = summarise(rows)
+    boot, mc = registry.BOOTSTRAPPED_MMP.name, registry.MMP.name
+    out = []
+    for setting in dict.fromkeys(r["setting"] for r in refs):
+        parts, met, beats, runs = [], True, True, 0
+        for ref in (r for r in refs if r["setting"] == setting):
+            b = summary.get((setting, ref["style"], boot, 1))
+            m = summary.get((setting, ref["style"], mc, 1))
+            if b is None:
+                met = False
+                continue
+            met &= b[0] >= 0.95
+            runs = b[4]
+            beats &= m is None or b[0] > m[0]
+            parts.append(f"{ref['style']} {b[0]:.3f} (Monte Carlo MMP {m[0]:.3f})" if m else f"{ref['style']} {b[0]:.3f}")
+        if parts:
+            out.append(f"* {setting}, n = 1, bootstrapped MMP / demonstrator over {runs} "
+                       f"seed(s): {'; '.join(parts)}. Target >= 0.95 in every style: {'met' if met else 'not met'}; "
+                       f"bootstrapping beats Monte Carlo in every style: {'yes' if beats else 'no'}.")
+    return out
+
+
 def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
     summary = summarise(rows)
-    lines = [f"# Driving styles learned from n demonstrations\n", header, "",
+    lines = [f"# Driving styles learned from n demonstrations\n", header, "", "## The target, on these numbers\n",
+             *claims(rows, refs), "",
              "Ratio of the learned policy's true style return to the demonstrator's (mean ± std over seeds; "
              "racetrack: exact values in the discrete model; MuJoCo: race values of seeded MuJoCo episodes), "
              "and the mean distance |mu - mu_demo| of feature expectations. `paper's expert`: the optimal policy "
