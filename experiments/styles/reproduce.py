@@ -31,6 +31,7 @@ import numpy as np
 
 import learning
 from experiments import registry
+from experiments.argtypes import positive_int, preset
 from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, stamp
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
 from learning.domains.racetrack_styles import load_style, style_names
@@ -38,6 +39,7 @@ from learning.domains.racetrack_styles import load_style, style_names
 SETTINGS = ("racetrack", "mujoco")
 DEFAULT_METHODS = tuple(e.method.name for e in registry.MUJOCO_FIG7)  # Fig. 7's four learners
 QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
+FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 DEMO_SEED = 2_000_000
 FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
           "learn_seconds", "finish_rate"]
@@ -46,15 +48,17 @@ FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstr
 def register(reproduce_subparsers) -> None:
     p = reproduce_subparsers.add_parser("styles", help="driving styles learned from n demonstrations "
                                                        "(discrete racetrack and MuJoCo), results/styles.*")
-    p.add_argument("--quick", action="store_true", help="a smoke run: 1 seed, n = 1..2, 5 MuJoCo episodes")
+    p.add_argument("--quick", action="store_true",
+                   help="a smoke run: 1 seed, n = 1..2, 5 MuJoCo episodes (explicit flags still win)")
     p.add_argument("--track", default="racetrack-1", help="track (default racetrack-1)")
     p.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
     p.add_argument("--settings", nargs="+", choices=SETTINGS, default=list(SETTINGS), help="default: both")
-    p.add_argument("--seeds", type=int, default=10, help="seeds (default 10)")
-    p.add_argument("--max-trajectories", type=int, default=10, help="n = 1..this many demonstrations (default 10)")
-    p.add_argument("--n", type=int, nargs="+", default=None, help="explicit n values (instead of 1..max)")
-    p.add_argument("--episodes", type=int, default=20, help="MuJoCo episodes per learned policy (default 20)")
-    p.add_argument("--samples", type=int, default=20, help="rollouts per (state, action) for the model (default 20)")
+    p.add_argument("--seeds", type=positive_int, default=None, help="seeds (default 10)")
+    p.add_argument("--max-trajectories", type=positive_int, default=None,
+                   help="n = 1..this many demonstrations (default 10)")
+    p.add_argument("--n", type=positive_int, nargs="+", default=None, help="explicit n values (instead of 1..max)")
+    p.add_argument("--episodes", type=positive_int, default=None, help="MuJoCo episodes per learned policy (default 20)")
+    p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
                    help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
     p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
@@ -62,19 +66,14 @@ def register(reproduce_subparsers) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if args.quick:
-        for k, v in QUICK.items():
-            setattr(args, k, v)
+    for k, full in FULL.items():  # an explicit flag beats --quick
+        setattr(args, k, preset(getattr(args, k), args.quick, QUICK[k], full))
     styles = args.styles or style_names()
     for s in styles:
         load_style(s)  # unknown names fail before any work
     for m in args.methods:
         registry.method(m)
-    if args.seeds < 1 or args.max_trajectories < 1 or args.episodes < 1:
-        raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
     ns = sorted(set(args.n)) if args.n else list(range(1, args.max_trajectories + 1))
-    if min(ns) < 1:
-        raise ValueError("--n values must be >= 1")
     command = "apprentice " + " ".join(sys.argv[1:]) if len(sys.argv) > 1 else "apprentice reproduce styles"
     rows, refs = [], []
     t0 = time.perf_counter()
