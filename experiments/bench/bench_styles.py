@@ -31,15 +31,14 @@ def run(quick: bool) -> str:
         plan = style_plan(dom)
         k = dom.mdp.n_features
         for m in METHODS:
-            options = registry.MMP_OPTIONS["racetrack"].get(m.name, {})
             times = []
             for seed in seeds:
                 demos = learning.sample_trajectories(dom.mdp, plan, 1, 20, seed=seed)
-                times.append(m.learn(dom.mdp, demos, registry.Context(plan, dom.coordinates), options).seconds)
+                times.append(m.learn(dom.mdp, demos, registry.Context(plan, dom.coordinates), {}).seconds)
             worst = float(np.max(times))
             rows.append([name, m.label, k, f"{np.mean(times):.3g}", f"{worst:.3g}", TARGET,
                          "yes" if worst <= TARGET else "**no**"])
     return (f"Seconds per learning run on racetrack-1 (5900 states, the analytic model) with the rich basis, one "
             f"demonstration of 20 steps from each style's optimal policy, seeds {', '.join(map(str, seeds))}; "
-            f"options as in `apprentice reproduce styles`. Load average {load0:.1f} at the start.\n\n"
+            f"learning's defaults. Load average {load0:.1f} at the start.\n\n"
             + markdown_table(["style", "learner", "features", "mean s", "worst s", "target s", "met"], rows) + "\n")

@@ -1,11 +1,13 @@
 """``apprentice drive``: a driver in the MuJoCo racetrack, recorded with Rerun.
 
-``--controller centerline`` (default) is the map-only centerline driver (discrete
-commands); ``--controller style:NAME`` is a driving style's demonstrator: the optimal
-policy of the estimated model under the style's weights on the rich basis, driven with
-continuous commands by ``sim.controllers.PlanTracker`` (the model is estimated with
-``--samples`` rollouts per pair, or loaded from the cache). ``--demonstrations FILE``
-saves what was driven for ``apprentice race --demonstrations FILE``.
+``--controller centerline`` (default) is the map-only centerline driver with discrete
+commands (the five actions of the discrete model); ``centerline-continuous`` drives the
+same path with continuous target velocities (``action_mode="continuous"``), the kind of
+demonstration a logged human or robot driver gives; ``style:NAME`` is a driving style's
+demonstrator: the optimal policy of the estimated model under the style's weights on the
+rich basis, driven with continuous commands by ``sim.controllers.PlanTracker`` (the model
+is estimated with ``--samples`` rollouts per pair, or loaded from the cache).
+``--demonstrations FILE`` saves any of them for ``apprentice race --demonstrations FILE``.
 """
 
 from __future__ import annotations
@@ -18,12 +20,23 @@ from pathlib import Path
 from experiments.argtypes import nonnegative_int, positive_int
 
 
+CONTROLLERS = ("centerline", "centerline-continuous")
+
+
+def _controller(text: str) -> str:
+    """``--controller``: one of CONTROLLERS or ``style:NAME``."""
+    if text in CONTROLLERS or (text.startswith("style:") and len(text) > len("style:")):
+        return text
+    raise argparse.ArgumentTypeError(f"must be {', '.join(CONTROLLERS)} or style:NAME, got {text!r}")
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("drive", help="drive the centerline driver in the MuJoCo racetrack (Rerun recording)")
     p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
-    p.add_argument("--controller", default="centerline", metavar="NAME",
-                   help="centerline (default) or style:NAME, a driving style's demonstrator with continuous "
-                        "commands (styles: cautious, racer, keep-right, or style:FILE.json)")
+    p.add_argument("--controller", type=_controller, default="centerline", metavar="NAME",
+                   help="centerline: discrete actions; centerline-continuous: continuous target velocities; "
+                        "style:NAME: a driving style's demonstrator with continuous commands (cautious, racer, "
+                        "keep-right, or style:FILE.json) (default centerline)")
     p.add_argument("--samples", type=positive_int, default=20,
                    help="with style:NAME, rollouts per (state, action) of the estimated model (default 20)")
     p.add_argument("--cache-dir", type=Path, default=None,
@@ -58,18 +71,21 @@ def _drive(args: argparse.Namespace) -> int:
             check_output_file(getattr(args, flag), f"--{flag}")
     # Not a terminal (a pipe, a log file): do not wrap the table at 80 columns.
     console = Console(width=None if sys.stdout.isatty() else 120)
-    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start)
-    if args.controller == "centerline":
-        driver, label, meta = CenterlineDriver(env.track, speed_limit=args.speed_limit), "centerline", {
-            "controller": "CenterlineDriver", "speed_limit": args.speed_limit}
-    elif args.controller.startswith("style:"):
+    continuous = args.controller == "centerline-continuous"
+    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start,
+                           action_mode="continuous" if continuous else "discrete")
+    label = args.controller.replace(":", "-")
+    if args.controller.startswith("style:"):
         from experiments.styles.demonstrator import style_controller
 
         env, driver, meta = style_controller(env, args.controller[len("style:"):], samples=args.samples,
                                               cache_dir=args.cache_dir or "default")
-        label = args.controller.replace(":", "-")
+        title = meta["controller"]
     else:
-        raise ValueError(f"--controller must be centerline or style:NAME, got {args.controller!r}")
+        driver = CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous)
+        meta = {"controller": "CenterlineDriver", "action_mode": "continuous" if continuous else "discrete",
+                "speed_limit": args.speed_limit}
+        title = f"Centerline driver ({'continuous' if continuous else 'discrete'} commands)"
     if args.mjcf:
         env.world.save_xml(args.mjcf)
         console.print(f"wrote {args.mjcf} (open with `python -m mujoco.viewer --mjcf={args.mjcf}`)")
@@ -81,7 +97,7 @@ def _drive(args: argparse.Namespace) -> int:
         trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, label=label)
     elapsed = time.perf_counter() - t0
 
-    table = Table(title=f"{meta['controller']} on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
+    table = Table(title=f"{title} on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
     for col in ("episode", "seed", "steps", "finished", "return", "reward/step", "wall contacts/step"):
         table.add_column(col, justify="right")
     for t in trajs:
@@ -105,7 +121,8 @@ def _drive(args: argparse.Namespace) -> int:
         console.print(f"wrote {args.rerun} (open with `rerun {args.rerun}`)")
     if args.demonstrations:
         save_demonstrations(args.demonstrations, trajs, metadata={
-            **env.world.settings(), **meta, "episodes": args.episodes, "seed": args.seed,
+            **env.world.settings(), **meta, "controller_option": args.controller,
+            "episodes": args.episodes, "seed": args.seed,
         })
         console.print(f"wrote {args.demonstrations}")
     env.close()

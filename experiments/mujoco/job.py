@@ -7,7 +7,9 @@ Stages (each with a progress bar; a summary table at the end):
    (``abstraction.estimate_model``);
 3. the expert: the optimal policy of the estimated model under the true weights
    (5, 0, 200), driven in MuJoCo as a table policy to record ``demos`` demonstrations
-   (or recorded ones from a file), discretised into (state, action) pairs;
+   (or recorded ones from a file), discretised into (state, action) pairs, with the
+   learners' model (demonstration-aware by default) and how the models explain the
+   demonstrations (``experiments.mujoco.demonstration_fit``);
 4. learn with the chosen method, and with Monte Carlo MMP for comparison;
 5. race: drive the expert, the learned policy and MC-MMP's policy for ``episodes``
    seeded episodes each (the same seeds for all: common random numbers);
@@ -18,6 +20,7 @@ Stages (each with a progress bar; a summary table at the end):
 from __future__ import annotations
 
 import json
+import warnings
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -34,6 +37,7 @@ from abstraction.diagnosis import on_policy_model
 from abstraction.evaluation import EpisodeFigures, greedy, measure_episodes, predict_episode
 from experiments.output import atomic_write_text, stamp
 from experiments import registry
+from experiments.mujoco.demonstration_fit import ACTIONS, MODELS, demonstration_stage
 from experiments.preflight import check_input_file, check_output_dir, check_output_file
 from experiments.registry import Context, method as find_method
 from learning.domains.racetrack import TRUE_WEIGHTS
@@ -63,6 +67,8 @@ class RaceConfig:
     rerun: Path | None = None  # default runs/race.rrd (results.json beside it)
     policy_mode: str = "greedy"
     holdout_pairs: int = 1000
+    model: str = "demonstrations"  # the learners' model: "demonstrations" (demonstration-aware) or "uniform"
+    actions: str = "auto"  # demonstrated actions: "auto", "inferred" or "command" (see demonstration_fit)
     compare: bool = True  # also race Monte Carlo MMP
     force_size: bool = False  # skip the memory guard before the estimate
 
@@ -85,6 +91,10 @@ class RaceConfig:
             raise ValueError(f"--holdout-pairs must be >= 0, got {self.holdout_pairs}")
         if self.demonstrations is not None:
             check_input_file(self.demonstrations, "--demonstrations")
+        if self.model not in MODELS:
+            raise ValueError(f"--model must be one of {MODELS}, got {self.model!r}")
+        if self.actions not in ACTIONS:
+            raise ValueError(f"--actions must be one of {ACTIONS}, got {self.actions!r}")
         find_method(self.method)  # unknown names fail before any work
         # outputs are proved writable now, not after the estimate, the learning and the race
         check_output_file(self.rrd_path, "--rerun")
@@ -255,9 +265,12 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
         recorder = sim.Recorder(rrd, env.world)
         try:
             shown = _demonstrate(cfg, env, disc, mdp, loaded, recorder, stages)
+            with stages.stage("demonstrations: model, fit", 1):
+                learn_mdp, domain, shown.pairs, results["demonstration_fit"] = demonstration_stage(
+                    cfg, env, disc, report, shown.trajectories)
             results["demonstrations"] = shown.summary()
             runs = [PolicyRun("expert", shown.expert),
-                    *_learn(cfg, chosen, mdp, shown, Context(shown.expert, report.domain.coordinates), stages)]
+                    *_learn(cfg, chosen, learn_mdp, shown, Context(shown.expert, domain.coordinates), stages)]
             _race(cfg, env, disc, runs, recorder, stages)
             recorder.close()
         except BaseException:
@@ -267,12 +280,16 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
         with stages.stage("check model vs MuJoCo", len(runs)) as st:
             expert_rps = None
             for run in runs:
-                results[run.slot] = _evaluate(cfg, env, report.domain, run, expert_rps)
+                results[run.slot] = _evaluate(cfg, env, domain, run, expert_rps)
                 expert_rps = expert_rps or results["expert"]["reward_per_step"]
                 st.advance()
     if cfg.compare and chosen.key == COMPARED:
         results[COMPARED] = results["learned"]  # the chosen method is the comparison: same keys, one run
     env.close()
+    for run in runs[1:]:
+        block = results.get(run.slot)
+        if block is not None:
+            block["trust_warnings"] = block.get("trust_warnings", []) + race_check(block, results["expert"])
     results["diagnosis"] = diagnose(results, [run.slot for run in runs])
     results["stages"] = stages.seconds
     results["rrd"] = str(rrd)
@@ -281,6 +298,25 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
     atomic_write_text(out, json.dumps(results, indent=2, sort_keys=False, default=float) + "\n")
     results["results_path"] = str(out)
     return results
+
+
+# A learned table is flagged when it finishes fewer of its MuJoCo episodes than this while the
+# expert finishes at least this many, or earns less than RACE_REWARD_SHARE of the expert's
+# reward per step (episode noise stays within a few per cent on 10 episodes).
+RACE_FINISH_RATE = 0.99
+RACE_REWARD_SHARE = 0.95
+
+
+def race_check(learned: dict, expert: dict) -> list[str]:
+    """Why a learned table's MuJoCo run is not to be trusted, measured against the expert's."""
+    out = []
+    if learned["finish_rate"] < RACE_FINISH_RATE <= expert["finish_rate"]:
+        out.append(f"the learned table finishes {learned['finish_rate']:.0%} of its MuJoCo episodes, "
+                   f"the expert {expert['finish_rate']:.0%}")
+    if learned["reward_per_step"] < RACE_REWARD_SHARE * expert["reward_per_step"]:
+        out.append(f"it earns {learned['reward_per_step']:.2f} reward per step, below {RACE_REWARD_SHARE:.0%} of "
+                   f"the expert's {expert['reward_per_step']:.2f}")
+    return out
 
 
 def _estimate(cfg: RaceConfig, env, stages: Stages):
@@ -318,11 +354,17 @@ def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, st
     with stages.stage("learn", len(learners)) as st:
         for slot, m in learners:
             t0, c0 = time.perf_counter(), time.process_time()
-            policy, weights = m.run(mdp, shown.pairs, ctx)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", learning.TrustWarning)
+                policy, weights = m.run(mdp, shown.pairs, ctx)
+            for w in caught:  # pass the other warnings on
+                if not issubclass(w.category, learning.TrustWarning):
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
             runs.append(PolicyRun(slot, policy, {
                 "method": m.name, "key": m.key, "label": m.label, "learn_seconds": time.perf_counter() - t0,
                 "learn_cpu_seconds": time.process_time() - c0,
-                "weights": None if weights is None else [float(w) for w in weights]}))
+                "weights": None if weights is None else [float(x) for x in weights],
+                "trust_warnings": [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)]}))
             st.advance()
     return runs
 

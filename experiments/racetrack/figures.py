@@ -120,7 +120,8 @@ _MMP_TAG = {e.key: {k: v for k, v in e.options.items() if k != "initial"}
 
 def _cache_file(cache_dir: Path, group) -> Path:
     figure, track, seed, n, n_max = group
-    options = json.dumps([_MMP_TAG, registry.BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [], sort_keys=True)
+    options = json.dumps([_MMP_TAG, "mmp-dca", registry.BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [],
+                         sort_keys=True)
     options += json.dumps(RESTART, sort_keys=True)
     tag = hashlib.sha1(options.encode()).hexdigest()[:8]
     return cache_dir / figure / f"{track}-seed{seed}-n{n}-of{n_max}-{tag}.json"

@@ -95,10 +95,8 @@ def _stochastic(method: str) -> bool:
     return registry.method(method).learner in (learning.lpal, learning.bootstrapped_lpal)
 
 
-def _learn(method: str, mdp, demos, ctx, setting: str):
-    m = registry.method(method)
-    options = registry.MMP_OPTIONS["racetrack" if setting == "racetrack" else "mujoco"].get(method, {})
-    out = m.learn(mdp, demos, ctx, options)
+def _learn(method: str, mdp, demos, ctx):
+    out = registry.method(method).learn(mdp, demos, ctx, {})  # learning's defaults: nothing tuned per style
     return out.policy, out.seconds
 
 
@@ -120,7 +118,7 @@ def _racetrack(args, style, ns):
         demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
         for n in ns:
             for method in args.methods:
-                policy, secs = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates), "racetrack")
+                policy, secs = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
                 v = learning.policy_value(dom.mdp, policy, dom.weights)
                 mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
                 rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
@@ -161,7 +159,7 @@ def _mujoco(args, style, ns):
         pairs = abstraction.discretize_demonstrations(demos, disc)
         for n in ns:
             for method in args.methods:
-                policy, secs = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates), "mujoco")
+                policy, secs = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
                 sc = score(policy, _stochastic(method))
                 rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": sc.value / demonstrator.value, "value": sc.value,
