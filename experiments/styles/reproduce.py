@@ -25,6 +25,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +44,7 @@ QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
 FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 DEMO_SEED = 2_000_000
 FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
-          "learn_seconds", "finish_rate"]
+          "learn_seconds", "finish_rate", "trust_warnings"]
 
 
 def register(reproduce_subparsers) -> None:
@@ -61,6 +63,8 @@ def register(reproduce_subparsers) -> None:
     p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
                    help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
+    p.add_argument("--jobs", type=positive_int, default=1,
+                   help="worker processes, one (setting, style) each (default 1)")
     p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
     p.set_defaults(func=_run)
 
@@ -77,10 +81,11 @@ def _run(args: argparse.Namespace) -> int:
     command = "apprentice " + " ".join(sys.argv[1:]) if len(sys.argv) > 1 else "apprentice reproduce styles"
     rows, refs = [], []
     t0 = time.perf_counter()
-    for setting in args.settings:
-        run = _racetrack if setting == "racetrack" else _mujoco
-        for style in styles:
-            r, ref = run(args, load_style(style), ns)
+    tasks = [(setting, style) for setting in args.settings for style in styles]
+    with ProcessPoolExecutor(max_workers=args.jobs) if args.jobs > 1 else _Serial() as pool:
+        futures = [pool.submit(_task, args, setting, style, ns) for setting, style in tasks]
+        for (setting, style), fut in zip(tasks, futures):
+            r, ref = fut.result()
             rows += r
             refs.append(ref)
             print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
@@ -90,14 +95,45 @@ def _run(args: argparse.Namespace) -> int:
 
 # ---- the two settings ------------------------------------------------------------------------
 
+class _Serial:
+    """``ProcessPoolExecutor``'s interface, run in this process (``--jobs 1``)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def submit(self, fn, *args) -> "_Later":
+        return _Later(fn, args)
+
+
+class _Later:
+    """A call run when its result is asked for (so progress prints as each task ends)."""
+
+    def __init__(self, fn, args) -> None:
+        self.fn, self.args = fn, args
+
+    def result(self):
+        return self.fn(*self.args)
+
+
+def _task(args, setting: str, style: str, ns: list[int]):
+    run = _racetrack if setting == "racetrack" else _mujoco
+    return run(args, load_style(style), ns)
+
+
 def _stochastic(method: str) -> bool:
     """LPAL's policies are mixtures (Eq. 12): sampled in MuJoCo, the others run greedily."""
     return registry.method(method).learner in (learning.lpal, learning.bootstrapped_lpal)
 
 
 def _learn(method: str, mdp, demos, ctx):
-    out = registry.method(method).learn(mdp, demos, ctx, {})  # learning's defaults: nothing tuned per style
-    return out.policy, out.seconds
+    """``(policy, seconds, trust warnings)`` with learning's defaults (nothing tuned per style)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", learning.TrustWarning)
+        out = registry.method(method).learn(mdp, demos, ctx, {})
+    return out.policy, out.seconds, sum(issubclass(w.category, learning.TrustWarning) for w in caught)
 
 
 def _racetrack(args, style, ns):
@@ -118,13 +154,13 @@ def _racetrack(args, style, ns):
         demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
         for n in ns:
             for method in args.methods:
-                policy, secs = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
+                policy, secs, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
                 v = learning.policy_value(dom.mdp, policy, dom.weights)
                 mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
                 rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": v / best, "value": v, "demonstrator_value": best,
                              "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs,
-                             "finish_rate": float("nan")})
+                             "finish_rate": float("nan"), "trust_warnings": distrust})
     return rows, ref
 
 
@@ -159,12 +195,12 @@ def _mujoco(args, style, ns):
         pairs = abstraction.discretize_demonstrations(demos, disc)
         for n in ns:
             for method in args.methods:
-                policy, secs = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
+                policy, secs, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
                 sc = score(policy, _stochastic(method))
                 rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": sc.value / demonstrator.value, "value": sc.value,
                              "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
-                             "learn_seconds": secs, "finish_rate": sc.finish_rate})
+                             "learn_seconds": secs, "finish_rate": sc.finish_rate, "trust_warnings": distrust})
     env.close()
     cenv.close()
     return rows, ref
