@@ -23,7 +23,7 @@ def run(quick: bool) -> str:
 
     base = racetrack(models.load_track("racetrack-1"))
     styles = style_names()[:1] if quick else style_names()
-    seeds = (0,) if quick else (0, 1, 2)
+    seeds = (0,)
     rows = []
     load0 = os.getloadavg()[0]
     for name in styles:

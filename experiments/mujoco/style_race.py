@@ -175,7 +175,7 @@ def style_summary_table(results: dict[str, Any]):
                     f"{results['demonstrations']['trajectories']} continuous demonstration(s), "
                     f"{cfg['episodes']} MuJoCo episodes per policy, scored under the style's true reward")
     for col in ("policy", "style value", "÷demonstrator", "model ÷demo", "|mu - mu_demo|", "steps", "walls/step",
-                "finished", "learn s"):
+                "finished", "learn s", "trusted"):
         t.add_column(col, justify="left" if col == "policy" else "right", no_wrap=True)
     for slot in SLOTS:
         r = results.get(slot)
@@ -186,7 +186,8 @@ def style_summary_table(results: dict[str, Any]):
         t.add_row(name, f"{r['style_value']:.1f}±{r['style_value_se']:.1f}", f"{r['ratio_to_demonstrator']:.3f}",
                   f"{r['model_ratio_to_demonstrator']:.3f}", f"{r['feature_distance']:.1f}", f"{r['steps']:.1f}",
                   f"{r['wall_contacts_per_step']:.3f}", f"{r['finish_rate']:.0%}",
-                  f"{r['learn_seconds']:.1f}" if "learn_seconds" in r else "")
+                  f"{r['learn_seconds']:.1f}" if "learn_seconds" in r else "",
+                  ("no" if r.get("trust_warnings") else "yes") if "learn_seconds" in r else "")
     return t
 
 
