@@ -293,7 +293,7 @@ def test_sigterm_mid_race_leaves_nothing_half_written(tmp_path):
     assert proc.returncode == 143, err
     assert "terminated" in err and "Traceback" not in err
     left = [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
-    assert left == [] and not rrd.exists() and not rrd.with_name("results.json").exists()
+    assert left == [] and not rrd.exists() and not rrd.with_suffix(".results.json").exists()
 
 
 # ---- resource guard -------------------------------------------------------------------------------
@@ -392,3 +392,9 @@ def test_solver_failure_is_one_line(monkeypatch, capsys):
     monkeypatch.setattr(gridworld_commands, "print_bound", failing)
     assert main(["bound"]) == 2
     assert capsys.readouterr().err.strip() == "error: LPAL linear program failed: HiGHS status 8 (infeasible)"
+
+
+@pytest.mark.parametrize("bad", [2.5, "200", True, 0])
+def test_env_max_steps_must_be_a_positive_integer(bad):
+    with pytest.raises(ValueError, match="max_steps must be an integer >= 1"):
+        sim.RacetrackEnv("tiny", max_steps=bad)

@@ -21,7 +21,7 @@ def test_style_race_scores_every_policy_and_records_the_demonstrator(tmp_path, c
     out = capsys.readouterr().out
     assert code == 0, out
     assert "÷demonstrator" in out and "paper's expert" in out
-    res = json.loads((rrd.parent / "results.json").read_text())
+    res = json.loads(rrd.with_suffix(".results.json").read_text())
     assert res["style"]["name"] == "cautious" and res["style"]["demonstrator"] == "tracker"
     for slot in ("demonstrator", "learned", "monte_carlo_mmp", "paper_expert"):
         for key in ("style_value", "ratio_to_demonstrator", "feature_distance", "model_style_value"):
@@ -43,7 +43,7 @@ def test_drive_a_style_saves_continuous_demonstrations_race_reads_them(tmp_path,
     code, rrd = _race(tmp_path, "--style", "racer", "--demonstrations", str(demos), "--no-compare")
     capsys.readouterr()
     assert code == 0
-    res = json.loads((rrd.parent / "results.json").read_text())
+    res = json.loads(rrd.with_suffix(".results.json").read_text())
     assert res["demonstrations"]["trajectories"] == 2 and "monte_carlo_mmp" not in res
 
 

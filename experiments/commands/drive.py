@@ -32,7 +32,8 @@ def _controller(text: str) -> str:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("drive", help="drive the centerline driver in the MuJoCo racetrack (Rerun recording)")
-    p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
+    p.add_argument("--track", default="racetrack-1",
+                   help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file (default racetrack-1)")
     p.add_argument("--controller", type=_controller, default="centerline", metavar="NAME",
                    help="centerline: discrete actions; centerline-continuous: continuous target velocities; "
                         "style:NAME: a driving style's demonstrator with continuous commands (cautious, racer, "
@@ -45,10 +46,15 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=nonnegative_int, default=0, help="episode i is seeded seed + i (default 0)")
     p.add_argument("--speed-limit", type=float, default=1.0, help="cells per decision period, at most 2 (default 1)")
     p.add_argument("--max-steps", type=positive_int, default=200, help="decision steps before truncation (default 200)")
-    p.add_argument("--start", choices=("fixed", "random"), default="fixed", help="start cell distribution")
+    p.add_argument("--start", choices=("fixed", "random"), default="fixed", help="start cell distribution (default fixed)")
     p.add_argument("--rerun", type=Path, metavar="PATH", help="write a Rerun recording (.rrd); open it with `rerun PATH`")
     p.add_argument("--demonstrations", type=Path, metavar="PATH", help="save the trajectories (.npz, see docs/sim.md)")
     p.add_argument("--mjcf", type=Path, metavar="PATH", help="write the compiled MuJoCo world (MJCF) for the viewer")
+    p.add_argument("--video", type=Path, metavar="FILE.mp4",
+                   help="an MP4 of the first episode through the camera that follows the car (every physics step, "
+                        "played 2x)")
+    p.add_argument("--camera", choices=("follow", "overview"), default="follow",
+                   help="the video's camera: behind the car or the whole map from above (default follow)")
     p.set_defaults(func=_drive)
 
 
@@ -58,7 +64,6 @@ def _drive(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     import sim
-    from sim.controllers import CenterlineDriver
     from sim.driving import drive, save_demonstrations
     from sim.recording import Recorder
 
@@ -66,26 +71,15 @@ def _drive(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
-    for flag in ("rerun", "demonstrations", "mjcf"):  # before the drive, not after it
+    if args.video is not None and args.video.suffix.lower() != ".mp4":
+        raise ValueError(f"--video must name an .mp4 file, got {args.video}")
+    for flag in ("rerun", "demonstrations", "mjcf", "video"):  # before the drive, not after it
         if getattr(args, flag):
             check_output_file(getattr(args, flag), f"--{flag}")
     # Not a terminal (a pipe, a log file): do not wrap the table at 80 columns.
     console = Console(width=None if sys.stdout.isatty() else 120)
-    continuous = args.controller == "centerline-continuous"
-    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start,
-                           action_mode="continuous" if continuous else "discrete")
+    env, driver, meta, title = _driver(args)
     label = args.controller.replace(":", "-")
-    if args.controller.startswith("style:"):
-        from experiments.styles.demonstrator import style_controller
-
-        env, driver, meta = style_controller(env, args.controller[len("style:"):], samples=args.samples,
-                                              cache_dir=args.cache_dir or "default")
-        title = meta["controller"]
-    else:
-        driver = CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous)
-        meta = {"controller": "CenterlineDriver", "action_mode": "continuous" if continuous else "discrete",
-                "speed_limit": args.speed_limit}
-        title = f"Centerline driver ({'continuous' if continuous else 'discrete'} commands)"
     if args.mjcf:
         env.world.save_xml(args.mjcf)
         console.print(f"wrote {args.mjcf} (open with `python -m mujoco.viewer --mjcf={args.mjcf}`)")
@@ -125,5 +119,34 @@ def _drive(args: argparse.Namespace) -> int:
             "episodes": args.episodes, "seed": args.seed,
         })
         console.print(f"wrote {args.demonstrations}")
+    if args.video:
+        from sim.video import record_episode
+
+        video_env = sim.RacetrackEnv(env.world.track, world=env.world, max_steps=args.max_steps, start=args.start,
+                                     action_mode=env.action_mode, render_mode="rgb_array", camera=args.camera)
+        clip = record_episode(video_env, driver, args.video, seed=args.seed)
+        video_env.close()
+        console.print(f"wrote {clip['path']} (episode 0, {clip['steps']} steps, {clip['frames']} frames at "
+                      f"{clip['fps']:g} fps)")
     env.close()
     return 0
+
+
+def _driver(args: argparse.Namespace):
+    """``(env, controller, metadata, table title)`` of ``--controller``."""
+    import sim
+    from sim.controllers import CenterlineDriver
+
+    continuous = args.controller == "centerline-continuous"
+    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start,
+                           action_mode="continuous" if continuous else "discrete")
+    if args.controller.startswith("style:"):
+        from experiments.styles.demonstrator import style_controller
+
+        env, driver, meta = style_controller(env, args.controller[len("style:"):], samples=args.samples,
+                                              cache_dir=args.cache_dir or "default")
+        return env, driver, meta, meta["controller"]
+    driver = CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous)
+    meta = {"controller": "CenterlineDriver", "action_mode": "continuous" if continuous else "discrete",
+            "speed_limit": args.speed_limit}
+    return env, driver, meta, f"Centerline driver ({'continuous' if continuous else 'discrete'} commands)"

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import registry
-from experiments.output import csv_text
+from experiments.output import csv_text, output_dir
 
 METHODS = registry.MUJOCO_FIG7
 # results keys of the methods this module's claims name
@@ -39,6 +39,10 @@ LABELS = {"reward_per_step": "reward per step", "steps_to_finish": "steps to the
 QUICK = dict(seeds=1, max_trajectories=2, episodes=10)
 FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 MAX_STEPS = 200
+# What each metric can possibly be: the bands are clipped to it.
+RANGES = {"reward_per_step": (0.0, 200.0), "steps_to_finish": (0.0, float(MAX_STEPS)),
+          "wall_contacts_per_step": (0.0, 1.0), "finish_rate": (0.0, 1.0)}
+BAND = "band: mean ± 1 sd over seeds, clipped to the possible range"
 
 _STATE: dict = {}
 
@@ -139,7 +143,15 @@ def summarise(rows: list[dict]) -> dict:
                 (*METRICS, "learn_cpu_seconds")} | {"seeds": len(v)} for k, v in out.items()}
 
 
+def band(mean: np.ndarray, std: np.ndarray, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """Mean -/+ one standard deviation, clipped to what ``metric`` can possibly be."""
+    lo, hi = RANGES[metric]
+    return np.clip(mean - std, lo, hi), np.clip(mean + std, lo, hi)
+
+
 def plot(rows: list[dict], track: str) -> bytes:
+    """One panel per metric: the mean over seeds per number of demonstrations, a band of one
+    standard deviation (clipped to what the metric can be) and the expert's level."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -156,14 +168,18 @@ def plot(rows: list[dict], track: str) -> bytes:
                 continue
             mean = np.array([summary[(key, n)][metric][0] for n in ns])
             std = np.array([summary[(key, n)][metric][1] for n in ns])
-            ax.plot(ns, mean, marker="o", label=label)
-            ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
+            line, = ax.plot(ns, mean, marker="o", label=label)
+            ax.fill_between(ns, *band(mean, std, metric), alpha=0.15, color=line.get_color())
         ax.axhline(expert[metric], color="k", ls="--", lw=1, label="expert")
         ax.set_xlabel("number of demonstrations")
+        ax.set_ylabel(LABELS[metric])
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_title(f"{track} (MuJoCo): {LABELS[metric]}")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    from matplotlib.patches import Patch
+
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles + [Patch(color="grey", alpha=0.3)], labels + [BAND], fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
@@ -291,9 +307,9 @@ def reproduce(args: argparse.Namespace) -> int:
 
     given = {k: getattr(args, k) for k in FULL}  # explicit flags beat --quick
     seeds, n_max, episodes = (preset(given[k], args.quick, QUICK[k], FULL[k]) for k in FULL)
-    check_output_dir(args.out, "--out")
     if seeds < 1 or n_max < 1 or episodes < 1:
         raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
+    args.out = check_output_dir(output_dir(args.out, quick=args.quick, name="mujoco"), "--out")
     keys = tuple(e.key for e in METHODS)
     if args.methods:
         unknown = set(args.methods) - set(keys)

@@ -17,7 +17,7 @@ paper's expert:
    ratio to the demonstrator's) and by the distance of its feature expectations to the
    demonstrator's (:mod:`experiments.styles.demonstrator`);
 5. one ``.rrd`` with the demonstrations, the demonstrator's race episodes and the learned
-   policy's, and ``results.json`` beside it.
+   policy's, and ``<recording>.results.json`` beside it.
 """
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
     env.close()
     results["stages"] = stages.seconds
     results["rrd"] = str(rrd)
-    out = rrd.with_name("results.json")
+    out = cfg.results_path
     atomic_write_text(out, json.dumps(results, indent=2, default=float) + "\n")
     results["results_path"] = str(out)
     return results

@@ -34,7 +34,7 @@ import numpy as np
 import learning
 from experiments import registry
 from experiments.argtypes import positive_int, preset
-from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, stamp
+from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, output_dir, stamp
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
 from learning.domains.racetrack_styles import load_style, style_names
 
@@ -65,7 +65,8 @@ def register(reproduce_subparsers) -> None:
                    help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
     p.add_argument("--jobs", type=positive_int, default=1,
                    help="worker processes, one (setting, style) each (default 1)")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default results/; with --quick runs/styles-quick/, not committed)")
     p.set_defaults(func=_run)
 
 
@@ -89,7 +90,7 @@ def _run(args: argparse.Namespace) -> int:
             rows += r
             refs.append(ref)
             print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
-    write_outputs(args.out, rows, refs, command, quick=args.quick)
+    write_outputs(output_dir(args.out, quick=args.quick, name="styles"), rows, refs, command, quick=args.quick)
     return 0
 
 
