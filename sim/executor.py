@@ -1,0 +1,152 @@
+"""One seam for running independent tasks: in this process, in a local process pool, or on Ray.
+
+Every sweep of the project (the paper reproductions, the model estimate's rollouts) is a list
+of independent tasks, each a picklable top-level function applied to a small argument that
+carries seeds, not state. :class:`Executor` runs such a list and returns the results in task
+order, whatever order they finish in, so a run gives the same numbers on every backend. The
+driver alone writes outputs: ``on_result(index, result)`` is called in the driver as each task
+completes (for progress bars and resume caches).
+
+``backend="ray"`` connects to a running cluster (``address``, e.g. ``"auto"`` or
+``"ray://head:10001"``) or starts a local instance when no address is given. A task whose
+worker dies is retried up to ``retries`` times by Ray; an exception raised by the task itself
+is not retried and reaches the caller.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+BACKENDS = ("local", "ray")
+
+OnResult = Callable[[int, Any], None]
+
+
+class BackendUnavailable(RuntimeError):
+    """The requested backend cannot be used here (for Ray: the optional extra is not installed)."""
+
+
+@dataclass(frozen=True)
+class Executor:
+    """Where tasks run: ``backend`` "local" (``jobs`` processes; 1 runs in this process) or "ray"."""
+
+    backend: str = "local"
+    jobs: int = 1
+    address: str | None = None
+    retries: int = 3
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1:
+            raise ValueError(f"jobs must be an integer >= 1, got {self.jobs!r}")
+        if isinstance(self.retries, bool) or not isinstance(self.retries, int) or self.retries < 0:
+            raise ValueError(f"retries must be an integer >= 0, got {self.retries!r}")
+        if self.address is not None and self.backend != "ray":
+            raise ValueError("an address is only meaningful with backend='ray'")
+
+    @property
+    def parallel(self) -> bool:
+        return self.backend == "ray" or self.jobs > 1
+
+    def describe(self) -> str:
+        if self.backend == "ray":
+            return f"ray ({self.address or 'local instance'})"
+        return f"{self.jobs} local process{'es' if self.jobs > 1 else ''}"
+
+    def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: OnResult | None = None) -> list[Any]:
+        """``[fn(t) for t in tasks]``, run on this executor; results in task order."""
+        tasks = list(tasks)
+        if not tasks:
+            return []
+        if self.backend == "ray":
+            return _map_ray(fn, tasks, on_result, self.address, self.retries)
+        if self.jobs == 1 or len(tasks) == 1:
+            return _map_here(fn, tasks, on_result)
+        return _map_pool(fn, tasks, on_result, self.jobs)
+
+
+def _map_here(fn, tasks, on_result):
+    out = []
+    for i, task in enumerate(tasks):
+        out.append(fn(task))
+        if on_result is not None:
+            on_result(i, out[-1])
+    return out
+
+
+def _map_pool(fn, tasks, on_result, jobs: int):
+    out: list[Any] = [None] * len(tasks)
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+        pending = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    i = pending.pop(future)
+                    out[i] = future.result()
+                    if on_result is not None:
+                        on_result(i, out[i])
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+    return out
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError as exc:
+        raise BackendUnavailable(
+            "the ray backend needs Ray: pip install -e '.[ray]' (or pip install 'ray>=2.40')") from exc
+    return ray
+
+
+def ensure_ray(address: str | None = None):
+    """Connect to the cluster at ``address``, or start a local instance; reuses a live connection."""
+    ray = import_ray()
+    if not ray.is_initialized():
+        # The workers must import this checkout's packages: pass the driver's import path on.
+        path = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), os.getcwd()) if p)
+        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": {"PYTHONPATH": path}},
+                                  "log_to_driver": False, "ignore_reinit_error": True}
+        if address is None:
+            kwargs.update(include_dashboard=False)
+        ray.init(address=address, **kwargs)
+    return ray
+
+
+def _map_ray(fn, tasks, on_result, address, retries: int):
+    ray = ensure_ray(address)
+    remote = ray.remote(max_retries=retries)(fn)
+    refs = [remote.remote(task) for task in tasks]
+    index = {ref: i for i, ref in enumerate(refs)}
+    out: list[Any] = [None] * len(tasks)
+    pending = list(refs)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                i = index[ref]
+                out[i] = ray.get(ref)
+                if on_result is not None:
+                    on_result(i, out[i])
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    return out
+
+
+def shutdown_ray() -> None:
+    """Disconnect from Ray (and stop a local instance this process started); no-op without Ray."""
+    try:
+        import ray
+    except ImportError:
+        return
+    if ray.is_initialized():
+        ray.shutdown()
