@@ -20,7 +20,7 @@ import scipy.sparse as sp
 
 from sim.files import atomic_write_bytes
 
-FORMAT = "apprentice.model/2"  # bumped whenever the stored arrays change
+FORMAT = "apprentice.model/3"  # bumped whenever the stored arrays or the draws change
 
 
 def default_cache_dir() -> Path:

@@ -26,14 +26,14 @@ from .estimate import dynamics_from_matrix, outcome_codes, outcome_matrix
 
 
 def on_policy_model(env, domain: RacetrackDomain, trajectories: Sequence, *, rollouts_per_state: int = 10,
-                    seed: int = 0, jobs: int | None = None) -> tuple[RacetrackDomain, int]:
+                    seed: int = 0, jobs: int | None = None, resolution: int = 1) -> tuple[RacetrackDomain, int]:
     """The domain with the visited pairs' rows re-estimated from the visited continuous states.
 
     Returns ``(domain, number of re-estimated pairs)``. Commands must be discrete.
     """
     if rollouts_per_state < 1:
         raise ValueError(f"rollouts_per_state must be >= 1, got {rollouts_per_state}")
-    disc = Discretizer.for_env(env)
+    disc = Discretizer.for_env(env, resolution=resolution)
     S = disc.n_states
     decided = [t for t in trajectories if t.steps]
     if not decided or any(np.asarray(t.commands).ndim != 1 for t in decided):

@@ -22,6 +22,15 @@ Discrete -> continuous (the sampler of the model estimation)
       velocity at a decision boundary sits at the level after a period with full grip
       (the servo reaches it in half a period) and in between after a slip or a contact;
       the spread covers the usual residue without mixing neighbouring levels.
+
+Resolution
+    ``resolution`` r > 1 splits every map cell into r x r discrete cells (the road cells of
+    ``models.Track.refined``, indexed as ``RacetrackStates`` of that map) and keeps the velocity
+    levels and the actions of the paper: positions are r times finer, a velocity level is
+    still one map cell per decision period. The walls are the map's, so the bumper strip is
+    ``r * wall_margin`` fine cells wide and must stay under one (r < 1 / wall_margin: a fine
+    cell along a wall the car centre can never reach would have no sample). Observations in
+    and samples out stay in map (track) units.
 """
 
 from __future__ import annotations
@@ -43,17 +52,25 @@ class Discretizer:
     returns its state index (an int), which makes it the ``discretizer`` of ``sim.drive``.
     """
 
-    def __init__(self, track, *, wall_margin: float = WALL_MARGIN, velocity_spread: float = VELOCITY_SPREAD) -> None:
+    def __init__(self, track, *, wall_margin: float = WALL_MARGIN, velocity_spread: float = VELOCITY_SPREAD,
+                 resolution: int = 1) -> None:
         if not 0.0 <= wall_margin < 0.5:
             raise ValueError(f"wall_margin must be in [0, 0.5) cells, got {wall_margin}")
         if not 0.0 <= velocity_spread < 0.5:
             raise ValueError(f"velocity_spread must be in [0, 0.5) (the rounding half-width), got {velocity_spread}")
-        self.track = track
-        self.states = RacetrackStates(track)
+        grid = track.refined(resolution)
+        if resolution * wall_margin >= 1.0:
+            raise ValueError(f"resolution {resolution} with a wall margin of {wall_margin} map cells leaves fine cells "
+                             f"along the walls that the car centre cannot reach; use a resolution below "
+                             f"{1.0 / wall_margin:g}")
+        self.map = track  # the map of the world (observations are in its units)
+        self.resolution = int(resolution)
+        self.track = grid  # the map of the discrete cells (the map itself at resolution 1)
+        self.states = RacetrackStates(grid)
         self.n_states = self.states.n_states
         self.wall_margin = float(wall_margin)
         self.velocity_spread = float(velocity_spread)
-        h, w = track.height, track.width
+        h, w = grid.height, grid.width
         # cell index per map cell, -1 off-road; the lookup of every conversion
         self._index = np.full((h, w), -1, dtype=np.int64)
         cells = self.states.cells
@@ -62,17 +79,18 @@ class Discretizer:
         road[1:-1, 1:-1] = self._index >= 0
         x, y = cells[:, 0] + 1, cells[:, 1] + 1
         # (n_cells, 4): lower and upper bounds of the reachable square, x then y
-        m = self.wall_margin
+        m = self.wall_margin * self.resolution  # in fine cells
         self._box = np.stack([
             np.where(road[y, x - 1], 0.0, m), np.where(road[y, x + 1], 1.0, 1.0 - m),
             np.where(road[y - 1, x], 0.0, m), np.where(road[y + 1, x], 1.0, 1.0 - m),
         ], axis=1)
 
     @classmethod
-    def for_env(cls, env, *, velocity_spread: float = VELOCITY_SPREAD) -> "Discretizer":
+    def for_env(cls, env, *, velocity_spread: float = VELOCITY_SPREAD, resolution: int = 1) -> "Discretizer":
         """The discretiser of a ``sim.RacetrackEnv`` (wrapped or not): its map and bumper margin."""
         world = getattr(env, "unwrapped", env).world
-        return cls(world.track, wall_margin=world.bumper_radius / world.cell_size, velocity_spread=velocity_spread)
+        return cls(world.track, wall_margin=world.bumper_radius / world.cell_size, velocity_spread=velocity_spread,
+                   resolution=resolution)
 
     # -- continuous -> discrete ------------------------------------------------------------
     def states_of(self, observations: np.ndarray) -> np.ndarray:
@@ -82,8 +100,9 @@ class Discretizer:
         if obs.ndim != 2 or obs.shape[1] != 4:
             raise ValueError(f"observations must have shape (N, 4) (x, y, vx, vy), got {obs.shape}")
         finite = np.isfinite(obs).all(axis=1)
-        cx = np.floor(np.where(finite, obs[:, 0], -1.0)).astype(np.int64)
-        cy = np.floor(np.where(finite, obs[:, 1], -1.0)).astype(np.int64)
+        r = self.resolution
+        cx = np.floor(np.where(finite, obs[:, 0] * r, -1.0)).astype(np.int64)
+        cy = np.floor(np.where(finite, obs[:, 1] * r, -1.0)).astype(np.int64)
         inside = finite & (cx >= 0) & (cy >= 0) & (cx < self.track.width) & (cy < self.track.height)
         cell = np.full(obs.shape[0], -1, dtype=np.int64)
         cell[inside] = self._index[cy[inside], cx[inside]]
@@ -109,8 +128,8 @@ class Discretizer:
         box = self._box[cell]
         u = rng.random((s.size, 4))
         xy = self.states.cells[cell].astype(np.float64)
-        x = xy[:, 0] + box[:, 0] + u[:, 0] * (box[:, 1] - box[:, 0])
-        y = xy[:, 1] + box[:, 2] + u[:, 1] * (box[:, 3] - box[:, 2])
+        x = (xy[:, 0] + box[:, 0] + u[:, 0] * (box[:, 1] - box[:, 0])) / self.resolution
+        y = (xy[:, 1] + box[:, 2] + u[:, 1] * (box[:, 3] - box[:, 2])) / self.resolution
         level = self.states.velocities[s % N_VELOCITIES].astype(np.float64)
         v = level + (2.0 * u[:, 2:4] - 1.0) * self.velocity_spread
         return np.column_stack([x, y, v])
@@ -118,12 +137,13 @@ class Discretizer:
     def centre(self, states: np.ndarray) -> np.ndarray:
         """The representative continuous state ``(N, 4)``: cell centre at the exact level."""
         s = np.asarray(states, dtype=np.int64).reshape(-1)
-        return np.column_stack([self.states.cells[s // N_VELOCITIES] + 0.5, self.states.velocities[s % N_VELOCITIES]]).astype(float)
+        centre = (self.states.cells[s // N_VELOCITIES] + 0.5) / self.resolution
+        return np.column_stack([centre, self.states.velocities[s % N_VELOCITIES]]).astype(float)
 
     def settings(self) -> dict[str, float]:
         """The sampler parameters (part of the model cache key)."""
-        return {"wall_margin": self.wall_margin, "velocity_spread": self.velocity_spread}
+        return {"wall_margin": self.wall_margin, "velocity_spread": self.velocity_spread, "resolution": self.resolution}
 
     def __repr__(self) -> str:
-        return (f"Discretizer({self.track.name!r}, n_states={self.n_states}, wall_margin={self.wall_margin}, "
-                f"velocity_spread={self.velocity_spread})")
+        return (f"Discretizer({self.map.name!r}, n_states={self.n_states}, wall_margin={self.wall_margin}, "
+                f"velocity_spread={self.velocity_spread}, resolution={self.resolution})")

@@ -48,16 +48,17 @@ import scipy.sparse as sp
 
 from learning import MDP
 from learning.domains.racetrack import (
-    ACTION_AXIS, ACTION_DELTA, FINISH, N_ACTIONS, N_VELOCITIES, OFF_ROAD, TRUE_WEIGHTS, RacetrackDomain,
+    FINISH, N_ACTIONS, N_VELOCITIES, OFF_ROAD, TRUE_WEIGHTS, RacetrackDomain,
     RacetrackDynamics, build_racetrack_mdp, racetrack_outcomes, start_distribution,
 )
-from sim import step_batch
-from sim.actions import velocity_levels
+from sim.executor import Executor
 
 from . import cache as model_cache
 from .discretizer import VELOCITY_SPREAD, Discretizer
+from .rollout_tasks import CHUNK, outcome_codes, run_rollouts, success_rates
 
-CHUNK = 32_768  # rollouts per step_batch call (progress granularity; memory stays small)
+__all__ = ["CHUNK", "ModelReport", "analytic_outcome_matrix", "dynamics_from_matrix", "estimate_model",
+           "outcome_codes", "outcome_matrix", "row_tv"]
 Progress = Callable[[int, int], None]
 
 
@@ -127,11 +128,6 @@ def outcome_matrix(codes: np.ndarray, rows: np.ndarray, n_rows: int, n_states: i
     return m
 
 
-def outcome_codes(next_states: np.ndarray, wall: np.ndarray, finished: np.ndarray, n_states: int) -> np.ndarray:
-    """One column of the (2S+1) outcome coding per rollout."""
-    return np.where(finished, 2 * n_states, np.where(wall, n_states + next_states, next_states)).astype(np.int64)
-
-
 def analytic_outcome_matrix(disc: Discretizer) -> sp.csr_matrix:
     """Section 7.4's model (0.9/0.5, off-road = stay and stop) in the same (S*A, 2S+1) coding."""
     S = disc.n_states
@@ -157,53 +153,7 @@ def row_tv(P: sp.csr_matrix, Q: sp.csr_matrix) -> np.ndarray:
     return 0.5 * np.asarray(abs(sp.csr_matrix(P) - sp.csr_matrix(Q)).sum(axis=1)).ravel()
 
 
-# ---- rollouts ------------------------------------------------------------------------------------
-
-def _rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, rng: np.random.Generator, jobs: int | None,
-              progress: Progress | None, done: int, total: int):
-    """``n`` rollouts of each pair in ``rows``. Returns, per rollout: its pair row, start state,
-    outcome code, final continuous state, wall contact and finish flags."""
-    rr = np.repeat(rows, n)
-    starts = disc.sample(rr // N_ACTIONS, rng)
-    actions = rr % N_ACTIONS
-    nxt = np.empty_like(starts)
-    wall = np.empty(rr.size, dtype=bool)
-    fin = np.empty(rr.size, dtype=bool)
-    for lo in range(0, rr.size, CHUNK):
-        hi = min(rr.size, lo + CHUNK)
-        out = step_batch(env, starts[lo:hi], actions[lo:hi], seed=rng, nthread=jobs)
-        nxt[lo:hi], wall[lo:hi], fin[lo:hi] = out.next_states, out.wall_contact, out.finished
-        if progress is not None:
-            progress(done + hi, total)
-    # A finishing rollout may end anywhere past the line; its next state is the restart.
-    ns = np.zeros(rr.size, dtype=np.int64)
-    ns[~fin] = disc.states_of(nxt[~fin])
-    return rr, starts, outcome_codes(ns, wall, fin, disc.n_states), nxt, wall, fin
-
-
-def _success_rates(starts: np.ndarray, actions: np.ndarray, nxt: np.ndarray, wall: np.ndarray, fin: np.ndarray) -> dict:
-    """Measured P(the changed axis reaches its target level) for effective accelerations
-    without a wall contact or a finish, by the |level| of the changed axis (the paper's
-    "low" = |level| <= 1 with 0.9, "high" = 2 with 0.5), and P(level unchanged)."""
-    axis, delta = ACTION_AXIS[actions], ACTION_DELTA[actions]
-    changes = axis >= 0
-    ax = np.where(changes, axis, 0)
-    idx = np.arange(actions.size)
-    level = velocity_levels(starts[:, 2:4])[idx, ax]
-    target = np.clip(level + delta, -2, 2)
-    after = velocity_levels(nxt[:, 2:4])[idx, ax]
-    ok = changes & (target != level) & ~wall & ~fin
-    out = {}
-    for name, sel, paper in (("low", np.abs(level) <= 1, 0.9), ("high", np.abs(level) == 2, 0.5)):
-        m = ok & sel
-        k = int(m.sum())
-        out[name] = {
-            "paper": paper, "rollouts": k,
-            "success": float(np.mean(after[m] == target[m])) if k else float("nan"),
-            "unchanged": float(np.mean(after[m] == level[m])) if k else float("nan"),
-        }
-    return out
-
+# ---- held-out distance ----------------------------------------------------------------------
 
 def _sampling_floor(P: sp.csr_matrix, rows: np.ndarray, n: int, rng: np.random.Generator,
                     n_estimate: int | None = None) -> np.ndarray:
@@ -235,11 +185,13 @@ def estimate_model(
     gamma: float = 0.99,
     start: str | None = None,
     velocity_spread: float = VELOCITY_SPREAD,
+    resolution: int = 1,
     prior_weight: float = 0.0,
     holdout_pairs: int = 1000,
     holdout_samples: int = 50,
     cache_dir: str | Path | None = "default",
     progress: Progress | None = None,
+    executor: Executor | None = None,
 ) -> tuple[MDP, ModelReport]:
     """Estimate the discrete MDP of ``env`` (a ``sim.RacetrackEnv``, wrapped or not).
 
@@ -249,8 +201,13 @@ def estimate_model(
     ``holdout_pairs`` random pairs get ``holdout_samples`` fresh rollouts each for the
     held-out distance (0 to skip). ``cache_dir``: ``"default"`` (``$APPRENTICE_CACHE_DIR``
     or ``runs/cache``), a directory, or None (no cache). ``progress(done, total)`` is
-    called as rollouts complete. Returns ``(mdp, report)``; ``report.domain`` is the
-    ``RacetrackDomain`` of the estimated model (for ``learning.domains.racetrack_metrics``).
+    called as rollouts complete. ``executor`` (a ``sim.executor.Executor``) runs the rollouts
+    as chunk tasks carrying their own seeds (:mod:`abstraction.rollout_tasks`), so the estimate
+    is the same on every backend; the default runs them here with ``jobs`` threads.
+    ``resolution`` splits every map cell into ``resolution`` x ``resolution`` discrete cells
+    (:class:`Discretizer`; the analytic model, the prior and ``analytic_tv`` exist at 1 only).
+    Returns ``(mdp, report)``; ``report.domain`` is the ``RacetrackDomain`` of the estimated
+    model (for ``learning.domains.racetrack_metrics``).
     """
     if samples < 1:
         raise ValueError(f"samples must be >= 1, got {samples}")
@@ -260,11 +217,13 @@ def estimate_model(
         raise ValueError("need holdout_pairs >= 0 and holdout_samples >= 1")
     if jobs is not None and jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if prior_weight > 0 and resolution != 1:
+        raise ValueError("prior_weight > 0 needs resolution 1: the analytic model exists on the paper's grid only")
     base = getattr(env, "unwrapped", env)
     if getattr(base, "action_mode", "discrete") != "discrete":
         raise ValueError("estimate_model needs a discrete-action RacetrackEnv")
     start = start or getattr(base, "start", "fixed")
-    disc = Discretizer.for_env(base, velocity_spread=velocity_spread)
+    disc = Discretizer.for_env(base, velocity_spread=velocity_spread, resolution=resolution)
     S, A = disc.n_states, N_ACTIONS
     key = {"physics": _physics_settings(base), "sampler": disc.settings(), "samples": int(samples), "seed": int(seed),
            "prior_weight": float(prior_weight), "holdout_pairs": int(holdout_pairs),
@@ -279,29 +238,37 @@ def estimate_model(
             return _finish(disc, report, model_cache.unpack_csr(loaded[0], "P"), gamma, start)
 
     t0, c0 = time.perf_counter(), time.process_time()
-    rng = np.random.default_rng(seed)
     finish_cell = disc.states.is_finish_cell[np.arange(S * A) // (A * N_VELOCITIES)]  # row = s A + a
     rows = np.flatnonzero(~finish_cell)
     H = min(holdout_pairs, rows.size)
     total = rows.size * samples + H * holdout_samples
-    rr, starts, codes, nxt, wall, fin = _rollouts(base, disc, rows, samples, rng, jobs, progress, 0, total)
+    # Streams of SeedSequence(seed): 0 the model's rollouts, 1 the held-out ones, 2 the
+    # held-out pairs and the resampled floors.
+    rr, codes, tallies = run_rollouts(base, disc, rows, samples, seed, 0, executor, jobs, progress, 0, total)
     counts = outcome_matrix(codes, rr, S * A, S)
     pair_samples = np.zeros(S * A, dtype=np.int64)
     pair_samples[rows] = samples
-    success = _success_rates(starts, rr % A, nxt, wall, fin)
+    success = success_rates(tallies)
 
-    analytic = analytic_outcome_matrix(disc)
+    analytic = analytic_outcome_matrix(disc) if resolution == 1 else None
     scale = 1.0 / np.maximum(pair_samples + prior_weight, 1e-300)  # rows with no sample are replaced below
-    mixed = sp.diags(np.where(pair_samples > 0, scale, 0.0)) @ (counts + prior_weight * analytic)
+    if analytic is None:
+        # Finish-cell rows are never rolled out: there any action finishes (the analytic convention).
+        fill = sp.csr_matrix((np.ones(S * A), (np.arange(S * A), np.full(S * A, 2 * S))), shape=(S * A, 2 * S + 1))
+        mixed, analytic = sp.diags(np.where(pair_samples > 0, scale, 0.0)) @ counts, fill
+        analytic_tv = np.full(S * A, np.nan)
+    else:
+        mixed = sp.diags(np.where(pair_samples > 0, scale, 0.0)) @ (counts + prior_weight * analytic)
     P = (mixed + sp.diags((pair_samples == 0).astype(float)) @ analytic).tocsr()
     P.eliminate_zeros()
-    analytic_tv = np.where(pair_samples > 0, row_tv(P, analytic), np.nan)
+    if resolution == 1:
+        analytic_tv = np.where(pair_samples > 0, row_tv(P, analytic), np.nan)
 
-    hold_rng = np.random.default_rng([seed, 1])  # an independent stream: fresh rollouts
+    hold_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2,)))
     hold_rows = np.sort(hold_rng.choice(rows, size=H, replace=False)) if H else np.empty(0, dtype=np.int64)
     if H:
-        hr, _, hcodes, *_ = _rollouts(base, disc, hold_rows, holdout_samples, hold_rng, jobs, progress,
-                                      rows.size * samples, total)
+        hr, hcodes, _ = run_rollouts(base, disc, hold_rows, holdout_samples, seed, 1, executor, jobs, progress,
+                                     rows.size * samples, total)
         fresh = outcome_matrix(hcodes, np.searchsorted(hold_rows, hr), H, S) / holdout_samples
         holdout_tv = row_tv(P[hold_rows], fresh)
         holdout_floor = _sampling_floor(P, hold_rows, holdout_samples, hold_rng)

@@ -78,6 +78,16 @@ class Track:
     def __str__(self) -> str:
         return "\n".join(self.lines())
 
+    def refined(self, resolution: int) -> "Track":
+        """The map with every cell split into ``resolution`` x ``resolution`` cells of its kind
+        (named ``NAME@Rx``); ``resolution`` 1 returns the map itself."""
+        if isinstance(resolution, bool) or not isinstance(resolution, int) or resolution < 1:
+            raise ValueError(f"resolution must be an integer >= 1 (cells per map cell and axis), got {resolution!r}")
+        if resolution == 1:
+            return self
+        lines = ["".join(c * resolution for c in line) for line in self.lines() for _ in range(resolution)]
+        return parse_track("\n".join(lines), name=f"{self.name}@{resolution}x")
+
 
 def parse_track(text: str, name: str = "<string>") -> Track:
     """Parse and validate a map given as text; raises TrackError naming the bad place."""

@@ -8,9 +8,11 @@ driver alone writes outputs: ``on_result(index, result)`` is called in the drive
 completes (for progress bars and resume caches).
 
 ``backend="ray"`` connects to a running cluster (``address``, e.g. ``"auto"`` or
-``"ray://head:10001"``) or starts a local instance when no address is given. A task whose
-worker dies is retried up to ``retries`` times by Ray; an exception raised by the task itself
-is not retried and reaches the caller.
+``"ray://head:10001"``) or starts a local instance of ``cpus`` CPUs (default: all) when no
+address is given. A task whose worker dies is retried up to ``retries`` times by Ray; an
+exception raised by the task itself is not retried and reaches the caller. The workers get
+the driver's import path and model cache directory, so that a local instance runs this
+checkout; on a cluster every node needs the project installed (see docs/cluster.md).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ class Executor:
     jobs: int = 1
     address: str | None = None
     retries: int = 3
+    cpus: int | None = None
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
@@ -47,14 +50,18 @@ class Executor:
             raise ValueError(f"retries must be an integer >= 0, got {self.retries!r}")
         if self.address is not None and self.backend != "ray":
             raise ValueError("an address is only meaningful with backend='ray'")
+        if self.cpus is not None and (isinstance(self.cpus, bool) or not isinstance(self.cpus, int) or self.cpus < 1):
+            raise ValueError(f"cpus must be an integer >= 1 or None, got {self.cpus!r}")
 
     @property
     def parallel(self) -> bool:
+        """Whether tasks run outside this process (so each should use one thread)."""
         return self.backend == "ray" or self.jobs > 1
 
     def describe(self) -> str:
         if self.backend == "ray":
-            return f"ray ({self.address or 'local instance'})"
+            where = self.address or (f"local instance, {self.cpus} CPUs" if self.cpus else "local instance")
+            return f"ray ({where})"
         return f"{self.jobs} local process{'es' if self.jobs > 1 else ''}"
 
     def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: OnResult | None = None) -> list[Any]:
@@ -63,7 +70,7 @@ class Executor:
         if not tasks:
             return []
         if self.backend == "ray":
-            return _map_ray(fn, tasks, on_result, self.address, self.retries)
+            return _map_ray(fn, tasks, on_result, self.address, self.retries, self.cpus)
         if self.jobs == 1 or len(tasks) == 1:
             return _map_here(fn, tasks, on_result)
         return _map_pool(fn, tasks, on_result, self.jobs)
@@ -106,22 +113,33 @@ def import_ray():
     return ray
 
 
-def ensure_ray(address: str | None = None):
-    """Connect to the cluster at ``address``, or start a local instance; reuses a live connection."""
+def worker_env() -> dict[str, str]:
+    """Environment variables for Ray workers, taken from the driver: the import path (this
+    checkout), the shared model cache, and one BLAS/OpenMP thread per task (the parallelism
+    is across tasks)."""
+    env = {"OMP_NUM_THREADS": "1"}
+    path = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), os.getcwd()) if p)
+    env["PYTHONPATH"] = path
+    if os.environ.get("APPRENTICE_CACHE_DIR"):
+        env["APPRENTICE_CACHE_DIR"] = os.path.abspath(os.environ["APPRENTICE_CACHE_DIR"])
+    return env
+
+
+def ensure_ray(address: str | None = None, cpus: int | None = None):
+    """Connect to the cluster at ``address``, or start a local instance of ``cpus`` CPUs;
+    reuses a live connection."""
     ray = import_ray()
     if not ray.is_initialized():
-        # The workers must import this checkout's packages: pass the driver's import path on.
-        path = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), os.getcwd()) if p)
-        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": {"PYTHONPATH": path}},
+        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": worker_env()},
                                   "log_to_driver": False, "ignore_reinit_error": True}
         if address is None:
-            kwargs.update(include_dashboard=False)
+            kwargs.update(include_dashboard=False, num_cpus=cpus)
         ray.init(address=address, **kwargs)
     return ray
 
 
-def _map_ray(fn, tasks, on_result, address, retries: int):
-    ray = ensure_ray(address)
+def _map_ray(fn, tasks, on_result, address, retries: int, cpus: int | None):
+    ray = ensure_ray(address, cpus)
     remote = ray.remote(max_retries=retries)(fn)
     refs = [remote.remote(task) for task in tasks]
     index = {ref: i for i, ref in enumerate(refs)}

@@ -2,7 +2,7 @@
 ``apprentice reproduce table2`` (Table 2 and Table 4's times) and ``apprentice bound`` (Theorem 1).
 
 Every (size, regions, reward draw) is an independent run; ``--jobs N`` runs N at a time
-in separate processes. Table 1's finished runs are appended to results/table1.csv as they
+in separate processes (``--backend ray`` on a Ray cluster instead). Table 1's finished runs are appended to results/table1.csv as they
 complete and the tables rewritten, so an interrupted reproduction keeps its runs and
 ``--resume`` skips them.
 """
@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable
 
@@ -20,10 +19,12 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from experiments.commands.backend import add_backend_arguments, executor_from
 from experiments.gridworld import table2
 from experiments.gridworld.records import RunSpec
 from experiments.gridworld.table1_report import read_records, write_reports
 from experiments.gridworld.table1_run import run as run_table1
+from sim.executor import Executor
 
 # (size, regions) rows of Table 1 and the demonstration length by size (section 7.1).
 ROWS = [(16, 16), (16, 64), (16, 256), (24, 64), (24, 144), (24, 576),
@@ -43,6 +44,7 @@ def register_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report-only", action="store_true", help="rewrite the tables from table1.csv, run nothing")
     p.add_argument("--note", action="append", default=[], help="a provenance note for the run notes of both tables (repeatable)")
     p.add_argument("--output-dir", type=Path, default=None, help="default results/ (quick: runs/table1-quick/, not committed)")
+    add_backend_arguments(p)
     p.set_defaults(func=reproduce_table1)
 
     p = sub.add_parser("table2", help="Table 2 (and Table 4's times): bootstrapped MMP/LPAL on the gridworlds")
@@ -51,6 +53,7 @@ def register_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=1, help="runs in parallel processes (default 1)")
     p.add_argument("--output-dir", type=Path, default=None,
                    help="default results/ (quick: runs/table2-quick/, not committed)")
+    add_backend_arguments(p)
     p.set_defaults(func=reproduce_table2)
 
 
@@ -82,12 +85,14 @@ def _specs(args) -> list[RunSpec]:
     return sorted(specs, key=lambda s: (s.seed, -s.size, -s.regions))
 
 
-def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], jobs: int, name: str,
+def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], executor: Executor | int, name: str,
               finished: Callable[[RunSpec, list[dict]], None]) -> None:
-    """Every run of ``specs`` in ``jobs`` processes, ``finished(spec, records)`` as each
-    completes, under one progress bar."""
-    if jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {jobs}")
+    """Every run of ``specs`` on ``executor`` (or that many local processes),
+    ``finished(spec, records)`` in this process as each completes, under one progress bar."""
+    if not isinstance(executor, Executor):
+        if executor < 1:
+            raise ValueError(f"--jobs must be >= 1, got {executor}")
+        executor = Executor("local", executor)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
     with Progress(*columns, transient=False) as progress:
@@ -97,16 +102,10 @@ def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], jobs: 
             finished(spec, result)
             progress.update(task, advance=1, description=f"{name} {spec.size}x{spec.size}/{spec.regions} seed {spec.seed}")
 
-        if jobs == 1:
-            for spec in specs:
-                done(spec, run(spec))
-        else:
+        if executor.parallel:
             # One BLAS/HiGHS thread per process: the parallelism is across runs.
             os.environ.setdefault("OMP_NUM_THREADS", "1")
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
-                futures = {pool.submit(run, spec): spec for spec in specs}
-                for future in as_completed(futures):
-                    done(futures[future], future.result())
+        executor.map(run, specs, lambda i, result: done(specs[i], result))
 
 
 def _command(target: str) -> str:
@@ -128,7 +127,7 @@ def reproduce_table1(args) -> int:
         records.extend(result)
         write_reports(records, out_dir, command, args.jobs, args.note)
 
-    run_specs(specs, run_table1, args.jobs, "table1", finished)
+    run_specs(specs, run_table1, executor_from(args, args.jobs), "table1", finished)
     if records:
         paths = write_reports(records, out_dir, command, args.jobs, args.note)
         print("wrote " + ", ".join(str(p) for p in paths))
@@ -147,7 +146,7 @@ def reproduce_table2(args) -> int:
     specs = [RunSpec(s, r, horizon, seed, trials) for s, r in rows for seed in range(seeds)]
     out_dir = args.output_dir or Path("runs/table2-quick" if args.quick else "results")
     records: list[dict] = []
-    run_specs(specs, table2.run, args.jobs, "table2", lambda spec, result: records.extend(result))
+    run_specs(specs, table2.run, executor_from(args, args.jobs), "table2", lambda spec, result: records.extend(result))
     paths = table2.write_reports(records, out_dir, _command("table2"))
     _print_summary(records)
     print("wrote " + ", ".join(str(p) for p in paths))

@@ -9,6 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from experiments.commands.backend import add_backend_arguments, executor_from
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -33,6 +35,9 @@ def register(subparsers) -> None:
     p.add_argument("--holdout-pairs", type=int, default=1000,
                    help="pairs re-rolled for the held-out TV distance (default 1000; 0 skips)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
+    p.add_argument("--resolution", type=int, default=1,
+                   help="discrete cells per map cell and axis (default 1, the paper's grid; 2 is four times the states)")
+    add_backend_arguments(p)
     p.add_argument("--rerun", type=Path, metavar="PATH",
                    help="the Rerun recording (default runs/race.rrd; results.json is written beside it)")
     p.set_defaults(func=_race)
@@ -49,6 +54,7 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: min(2, cores))")
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
     p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    add_backend_arguments(p)
     p.set_defaults(func=_reproduce)
 
 
@@ -74,6 +80,8 @@ def _race(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
+        resolution=args.resolution,
+        executor=executor_from(args, args.jobs) if args.backend == "ray" else None,
     )
     results = run_race(cfg, console=console, command=_command_line())
     console.print(summary_table(results))

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from experiments import registry
+from experiments.commands.backend import add_backend_arguments, backend_flags, executor_from
 from experiments.output import atomic_write_bytes, atomic_write_text, stamp
 
 QUICK = dict(seeds=1, max_trajectories=2)  # on the tiny test track: a smoke run of the whole pipeline
@@ -44,6 +45,7 @@ def register_reproduce(reproduce_subparsers) -> None:
             p.add_argument("--diagnose", action="store_true",
                            help="also run the bootstrapped learners with the model's alpha (the paper's Eqs. 17/19 "
                                 "as written; the figure's use the demonstrations' starts)")
+        add_backend_arguments(p)
         p.set_defaults(func=_reproduce, figure=figure)
 
 
@@ -73,6 +75,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     if seeds < 1 or n_max < 1:
         raise ValueError("--seeds and --max-trajectories must be >= 1")
     jobs = args.jobs or rf.default_jobs()
+    executor = executor_from(args, args.jobs if args.backend == "ray" else jobs)
     tracks = tuple(args.tracks or (["tiny"] if args.quick else ["racetrack-1", "racetrack-2"]))
     skipped = []
     if args.figure == "fig5":
@@ -96,23 +99,24 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     cache = None if (args.quick or args.no_resume) else args.out / ".racetrack-runs"
     rows = rf.run_figure(args.figure, seeds=seeds, max_trajectories=n_max, tracks=tracks, jobs=jobs,
-                         progress=progress, cache_dir=cache)
+                         progress=progress, cache_dir=cache, executor=executor)
     print(file=sys.stderr)
     if getattr(args, "diagnose", False):
         rows += [r for r in rf.run_figure("fig7-diagnostic", seeds=seeds, max_trajectories=n_max, tracks=tracks,
-                                          jobs=jobs, progress=progress, cache_dir=cache)
+                                          jobs=jobs, progress=progress, cache_dir=cache, executor=executor)
                  if r["method"] != "expert"]
         print(file=sys.stderr)
     command = f"apprentice reproduce {args.figure}" + (" --quick" if args.quick else
                                                         f" --seeds {seeds} --max-trajectories {n_max}")
     command += " --diagnose" * bool(getattr(args, "diagnose", False))
     command += f" --jobs {jobs}" + ("" if args.tracks is None else " --tracks " + " ".join(tracks))
+    command += backend_flags(args)
     line = stamp(command)
     per_track = "; ".join(f"{t}: demonstrations of {rf.DEMO_LENGTH[t]} steps from a {rf.START[t]} start"
                           + (f" (a finish restarts at a {rf.RESTART[t]} start)" if t in rf.RESTART else "") + ", "
                           f"{rf.TRIALS[t][0]} trials of {rf.TRIALS[t][1]} steps" for t in tracks)
     setup = (f"Setup: {seeds} seed(s); n = 1..{n_max} expert trajectories; {per_track}; "
-             f"this invocation took {time.perf_counter() - t0:.0f} s with {jobs} process(es) (load average "
+             f"this invocation took {time.perf_counter() - t0:.0f} s on {executor.describe()} (load average "
              f"{load0:.1f} at its start, {os.getloadavg()[0]:.1f} at its end, on {os.cpu_count()} cores)"
              + (f"; groups finished by earlier runs (in {cache}) were reused, not re-timed" if cache is not None else "")
              + ". Learning times are wall-clock per run and include whatever else shared the machine."

@@ -18,7 +18,6 @@ import io
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +36,9 @@ MAX_STEPS = 200
 _STATE: dict = {}
 
 
-def _setup(track: str, samples: int):
-    """The env, discretiser, estimated model and expert of a process (built once per process)."""
+def _setup(track: str, samples: int, executor=None):
+    """The env, discretiser, estimated model and expert of a process (built once per process;
+    the model's rollouts on ``executor``, by default in this process)."""
     key = (track, samples)
     if key not in _STATE:
         import abstraction
@@ -47,7 +47,7 @@ def _setup(track: str, samples: int):
         from learning.domains.racetrack import TRUE_WEIGHTS
 
         env = sim.RacetrackEnv(track, max_steps=MAX_STEPS)
-        mdp, report = abstraction.estimate_model(env, samples=samples, seed=0)
+        mdp, report = abstraction.estimate_model(env, samples=samples, seed=0, executor=executor)
         expert = learning.plan(mdp, TRUE_WEIGHTS)
         _STATE[key] = (env, abstraction.Discretizer.for_env(env), mdp, report, expert)
     return _STATE[key]
@@ -278,9 +278,13 @@ def reproduce(args: argparse.Namespace) -> int:
         if unknown:
             raise ValueError(f"unknown Fig. 7 method(s) {sorted(unknown)}; choose from {list(keys)}")
         keys = tuple(args.methods)
+    from experiments.commands.backend import backend_flags, executor_from
+
     jobs = args.jobs or min(2, os.cpu_count() or 1)
+    executor = executor_from(args, args.jobs if args.backend == "ray" else jobs)
     t0 = time.perf_counter()
-    _, _, _, model_report, _ = _setup(args.track, args.samples)  # estimate (or load) once, before the workers
+    # Estimate (or load) once, before the workers: they load it from the shared cache.
+    _, _, _, model_report, _ = _setup(args.track, args.samples, executor if executor.parallel else None)
     groups = [(args.track, args.samples, s, n, n_max, episodes, keys) for s in range(seeds) for n in range(1, n_max + 1)]
     rows: list[dict] = []
 
@@ -288,15 +292,14 @@ def reproduce(args: argparse.Namespace) -> int:
         print(f"\rmujoco: {i}/{len(groups)} (seed, n) groups, {time.perf_counter() - t0:.0f} s", end="",
               file=sys.stderr, flush=True)
 
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for i, out in enumerate(pool.map(_group, groups), start=1):
-                rows.extend(out)
-                progress(i)
-    else:
-        for i, g in enumerate(groups, start=1):
-            rows.extend(_group(g))
-            progress(i)
+    finished = [0]
+
+    def done(i: int, out: list[dict]) -> None:
+        finished[0] += 1
+        progress(finished[0])
+
+    for out in executor.map(_group, groups, done):  # rows in group order, whatever finished first
+        rows.extend(out)
     print(file=sys.stderr)
     rows.append(_expert_row(args.track, args.samples, max(episodes, 20)))
     command = "apprentice reproduce mujoco" + (" --quick" if args.quick else
@@ -305,10 +308,11 @@ def reproduce(args: argparse.Namespace) -> int:
         command += f" --track {args.track}"
     if args.methods:
         command += " --methods " + " ".join(keys)
+    command += backend_flags(args)
     line = stamp(command)
     setup = (f"Setup: {args.track}; {seeds} seed(s); n = 1..{n_max} demonstrations of {DEMO_LENGTH.get(args.track, 20)} "
              f"steps; {episodes} MuJoCo episodes per learned policy; model {args.samples} rollouts per pair; "
-             f"wall time {time.perf_counter() - t0:.0f} s with {jobs} process(es).")
+             f"wall time {time.perf_counter() - t0:.0f} s on {executor.describe()}.")
     out = args.out
     atomic_write_text(out / "mujoco.csv", to_csv(rows, line))
     atomic_write_bytes(out / "mujoco.png", plot(rows, args.track))

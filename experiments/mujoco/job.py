@@ -59,6 +59,8 @@ class RaceConfig:
     policy_mode: str = "greedy"
     holdout_pairs: int = 1000
     compare: bool = True  # also race Monte Carlo MMP
+    resolution: int = 1  # discrete cells per map cell and axis (abstraction.Discretizer)
+    executor: Any = None  # sim.executor.Executor of the model's rollouts (None: in this process, jobs threads)
 
     def validate(self) -> None:
         if self.demos < 1 and self.demonstrations is None:
@@ -73,6 +75,8 @@ class RaceConfig:
             raise ValueError(f"--gamma must be in (0, 1), got {self.gamma}")
         if self.demonstrations is not None and not Path(self.demonstrations).is_file():
             raise ValueError(f"--demonstrations: no such file {self.demonstrations}")
+        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or self.resolution < 1:
+            raise ValueError(f"--resolution must be an integer >= 1, got {self.resolution!r}")
         find_method(self.method)  # unknown names fail before any work
 
     @property
@@ -220,7 +224,7 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
     with Stages(console) as stages:
         with stages.stage("build world", 1):
             env = sim.RacetrackEnv(cfg.track, max_steps=cfg.max_steps, start=cfg.start)
-            disc = abstraction.Discretizer.for_env(env)
+            disc = abstraction.Discretizer.for_env(env, resolution=cfg.resolution)
             # recorded demonstrations are checked before the (possibly long) estimation
             loaded = None if cfg.demonstrations is None else _load_demonstrations(cfg.demonstrations, env.track.name)
         mdp, report = _estimate(cfg, env, stages)
@@ -262,7 +266,8 @@ def _estimate(cfg: RaceConfig, env, stages: Stages):
         cache = None if cfg.no_cache else (cfg.cache_dir or "default")
         return abstraction.estimate_model(env, samples=cfg.samples, seed=cfg.model_seed, jobs=cfg.jobs,
                                           gamma=cfg.gamma, start=cfg.start, cache_dir=cache,
-                                          holdout_pairs=cfg.holdout_pairs, progress=st.update)
+                                          holdout_pairs=cfg.holdout_pairs, progress=st.update,
+                                          resolution=cfg.resolution, executor=cfg.executor)
 
 
 def _demonstrate(cfg: RaceConfig, env, disc, mdp, loaded, recorder, stages: Stages) -> Demonstrations:
@@ -318,7 +323,8 @@ def _evaluate(cfg: RaceConfig, env, domain, run: PolicyRun, expert_rps: float | 
     meas = measure_episodes(run.episodes, gamma=cfg.gamma)
     block = _figures(pred, meas, expert_rps)
     # the same prediction with the visited pairs re-estimated from the visited states
-    on_policy, n_pairs = on_policy_model(env, domain, run.episodes, seed=cfg.seed + 7, jobs=cfg.jobs)
+    on_policy, n_pairs = on_policy_model(env, domain, run.episodes, seed=cfg.seed + 7, jobs=cfg.jobs,
+                                         resolution=cfg.resolution)
     onp = predict_episode(on_policy, executed, horizon=cfg.max_steps, gamma=cfg.gamma)
     block["on_policy_predicted_value"] = float(onp.race_value)
     block["on_policy_value_error"] = float((onp.race_value - meas.race_value) / abs(meas.race_value)) \

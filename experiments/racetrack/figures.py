@@ -15,7 +15,6 @@ import hashlib
 import io
 import json
 import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Callable
 
@@ -27,6 +26,7 @@ from experiments import registry
 from experiments.output import atomic_write_text, csv_text
 from learning.domains.racetrack import RacetrackDomain, racetrack
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH, PAPER_TRIALS, monte_carlo_race_metrics, race_metrics
+from sim.executor import Executor
 
 TRACKS = {"racetrack-1": "fixed", "racetrack-2": "random"}  # start of each track (section 7.5)
 # Where a finish restarts the race. Racetrack 2 starts each trial anywhere (section 7.5) but
@@ -127,11 +127,12 @@ def _cache_file(cache_dir: Path, group) -> Path:
 
 def run_figure(figure: str, *, seeds: int, max_trajectories: int, tracks=tuple(TRACKS), jobs: int = 1,
                progress: Callable[[int, int], None] | None = None, cache_dir: Path | None = None,
-               only_n: tuple[int, ...] | None = None) -> list[dict]:
-    """Every (track, seed, n) group of ``figure``, in ``jobs`` processes; rows sorted.
+               only_n: tuple[int, ...] | None = None, executor: Executor | None = None) -> list[dict]:
+    """Every (track, seed, n) group of ``figure`` on ``executor`` (default: ``jobs`` local
+    processes); rows sorted.
 
-    With ``cache_dir`` each finished group is kept there (atomically) and reused by a rerun,
-    so an interrupted full run resumes where it stopped.
+    With ``cache_dir`` each finished group is kept there (atomically, by this process) and
+    reused by a rerun, so an interrupted full run resumes where it stopped.
     """
     # seed-major order: an interrupted run leaves whole seeds of every track behind
     groups = [(figure, t, s, n, max_trajectories) for s in range(seeds) for t in tracks
@@ -144,20 +145,17 @@ def run_figure(figure: str, *, seeds: int, max_trajectories: int, tracks=tuple(T
                 done[g] = json.loads(f.read_text())
     todo = [g for g in groups if g not in done]
 
-    def finished(g, out, i):
-        done[g] = out
-        if cache_dir is not None:
-            atomic_write_text(_cache_file(cache_dir, g), json.dumps(out))
-        if progress:
-            progress(i + len(groups) - len(todo), len(groups))
+    count = [len(groups) - len(todo)]
 
-    if jobs > 1 and len(todo) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for i, (g, out) in enumerate(zip(todo, pool.map(_run_group, todo)), start=1):
-                finished(g, out, i)
-    else:
-        for i, g in enumerate(todo, start=1):
-            finished(g, _run_group(g), i)
+    def finished(i: int, out) -> None:
+        done[todo[i]] = out
+        if cache_dir is not None:
+            atomic_write_text(_cache_file(cache_dir, todo[i]), json.dumps(out))
+        count[0] += 1
+        if progress:
+            progress(count[0], len(groups))
+
+    (executor or Executor("local", jobs)).map(_run_group, todo, finished)
     rows: list[dict] = [r for g in sorted(groups, key=lambda g: (g[1], g[2], g[3])) for r in done[g]]
     for t in tracks:  # the expert's line
         d, expert = domain_and_expert(t)

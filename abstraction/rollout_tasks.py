@@ -1,0 +1,194 @@
+"""The model estimate's rollouts as independent tasks for a ``sim.executor.Executor``.
+
+The rollouts of :func:`abstraction.estimate_model` (``n`` per (state, action) pair) are cut
+into chunks of :data:`CHUNK` rollouts in pair order. Chunk ``i`` of stream ``k`` draws its
+start states and slip events from ``numpy.random.SeedSequence(seed, spawn_key=(k, i))``, so
+the draws depend on the seed and the chunk alone, never on the backend, the number of
+workers or the order the chunks finish in: in this process, in a local pool or on a Ray
+cluster the estimate is the same to the bit.
+
+A task carries a :class:`ModelSpec` (the track and the settings that rebuild the physics and
+the discretiser), the chunk's pair rows and its seed, never a MuJoCo object; each worker
+process builds the physics once per spec and keeps it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from learning.domains.racetrack import ACTION_AXIS, ACTION_DELTA, N_ACTIONS
+from sim.actions import velocity_levels
+from sim.executor import Executor
+
+from .discretizer import Discretizer
+
+CHUNK = 32_768  # rollouts per task: a few seconds of physics, small enough to balance two workers
+SUCCESS_GROUPS = (("low", 0.9), ("high", 0.5))  # the paper's acceleration success (section 7.4)
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """What a worker needs to rebuild the env's physics and the discretiser (picklable)."""
+
+    track: Any  # models.Track
+    cell_size: float
+    decision_period: float
+    substeps: int
+    slip: Any  # sim.physics.SlipModel
+    wall_margin: float
+    velocity_spread: float
+    resolution: int
+    settings: str  # JSON of the physics settings: the worker checks its rebuild against it
+
+    @classmethod
+    def of(cls, env, disc: Discretizer) -> "ModelSpec":
+        base = getattr(env, "unwrapped", env)
+        world, physics = base.world, base.physics
+        return cls(world.track, float(world.cell_size), float(world.decision_period), int(world.substeps),
+                   physics.slip, disc.wall_margin, disc.velocity_spread, disc.resolution,
+                   json.dumps(physics.settings(), sort_keys=True, default=str))
+
+    def build(self):
+        """``(physics, discretizer)``, rebuilt from the settings; ValueError if the rebuild
+        differs from the env the spec was taken from (a world built with options the spec
+        does not carry, such as another car model)."""
+        from sim.physics import CarPhysics
+        from sim.world import build_track
+
+        world = build_track(self.track, cell_size=self.cell_size, decision_period=self.decision_period,
+                            substeps=self.substeps)
+        physics = CarPhysics(world, self.slip)
+        if json.dumps(physics.settings(), sort_keys=True, default=str) != self.settings:
+            raise ValueError("the env's physics cannot be rebuilt from its settings in a worker "
+                             "(a custom car model or servo?); estimate it with the local backend and jobs=1")
+        disc = Discretizer(world.track, wall_margin=self.wall_margin, velocity_spread=self.velocity_spread,
+                           resolution=self.resolution)
+        return physics, disc
+
+
+@dataclass(frozen=True)
+class RolloutTask:
+    """One chunk: ``rows`` (pair index ``s * A + a`` per rollout), its seed, step_batch threads."""
+
+    spec: ModelSpec
+    rows: np.ndarray
+    entropy: int
+    spawn_key: tuple[int, int]
+    threads: int | None
+
+
+@dataclass
+class ChunkResult:
+    """Per rollout the outcome code; per success group the (rollouts, successes, unchanged) tallies."""
+
+    codes: np.ndarray
+    tallies: np.ndarray  # (len(SUCCESS_GROUPS), 3) int64
+
+
+_BUILT: dict[str, tuple[Any, Discretizer]] = {}  # per process: spec key -> (physics, discretiser)
+
+
+def _spec_key(spec: ModelSpec) -> str:
+    return json.dumps([spec.settings, spec.wall_margin, spec.velocity_spread, spec.resolution])
+
+
+def register(spec: ModelSpec, physics, disc: Discretizer) -> None:
+    """Let tasks run in this process use the driver's own physics instead of a rebuild."""
+    _BUILT[_spec_key(spec)] = (physics, disc)
+
+
+def _built(spec: ModelSpec):
+    key = _spec_key(spec)
+    if key not in _BUILT:
+        _BUILT[key] = spec.build()
+    return _BUILT[key]
+
+
+def run_chunk(task: RolloutTask) -> ChunkResult:
+    """The rollouts of one chunk (a top-level function, so any backend can pickle it)."""
+    from sim import step_batch
+
+    physics, disc = _built(task.spec)
+    rng = np.random.default_rng(np.random.SeedSequence(task.entropy, spawn_key=task.spawn_key))
+    rows = np.asarray(task.rows, dtype=np.int64)
+    starts = disc.sample(rows // N_ACTIONS, rng)
+    actions = rows % N_ACTIONS
+    out = step_batch(physics, starts, actions, seed=rng, nthread=task.threads)
+    fin, wall = out.finished, out.wall_contact
+    # A finishing rollout may end anywhere past the line; its next state is the restart.
+    ns = np.zeros(rows.size, dtype=np.int64)
+    ns[~fin] = disc.states_of(out.next_states[~fin])
+    codes = outcome_codes(ns, wall, fin, disc.n_states)
+    return ChunkResult(codes, success_tallies(starts, actions, out.next_states, wall, fin))
+
+
+def outcome_codes(next_states: np.ndarray, wall: np.ndarray, finished: np.ndarray, n_states: int) -> np.ndarray:
+    """One column of the (2S+1) outcome coding per rollout (event * S + next state, finish = 2S)."""
+    return np.where(finished, 2 * n_states, np.where(wall, n_states + next_states, next_states)).astype(np.int64)
+
+
+def success_tallies(starts: np.ndarray, actions: np.ndarray, nxt: np.ndarray, wall: np.ndarray,
+                    fin: np.ndarray) -> np.ndarray:
+    """Per success group: effective accelerations without a wall contact or a finish, how many
+    reached their target level and how many kept their level, by the |level| of the changed
+    axis (the paper's "low" = |level| <= 1, "high" = 2)."""
+    axis, delta = ACTION_AXIS[actions], ACTION_DELTA[actions]
+    changes = axis >= 0
+    ax = np.where(changes, axis, 0)
+    idx = np.arange(actions.size)
+    level = velocity_levels(starts[:, 2:4])[idx, ax]
+    target = np.clip(level + delta, -2, 2)
+    after = velocity_levels(nxt[:, 2:4])[idx, ax]
+    ok = changes & (target != level) & ~wall & ~fin
+    out = np.zeros((len(SUCCESS_GROUPS), 3), dtype=np.int64)
+    for g, sel in enumerate((np.abs(level) <= 1, np.abs(level) == 2)):
+        m = ok & sel
+        out[g] = (m.sum(), (after[m] == target[m]).sum(), (after[m] == level[m]).sum())
+    return out
+
+
+def success_rates(tallies: np.ndarray) -> dict[str, dict[str, float]]:
+    """Measured P(the changed axis reaches its target level) and P(level unchanged) per group,
+    beside the paper's figure."""
+    out = {}
+    for (name, paper), (k, hit, same) in zip(SUCCESS_GROUPS, np.asarray(tallies)):
+        out[name] = {"paper": paper, "rollouts": int(k),
+                     "success": float(hit / k) if k else float("nan"),
+                     "unchanged": float(same / k) if k else float("nan")}
+    return out
+
+
+def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, stream: int,
+                 executor: Executor | None = None, threads: int | None = None,
+                 progress: Progress | None = None, done: int = 0, total: int | None = None):
+    """``n`` rollouts of each pair in ``rows`` as chunk tasks on ``executor`` (default: in
+    this process with ``threads`` step_batch threads; tasks elsewhere use one thread each).
+
+    Returns ``(pair row per rollout, outcome code per rollout, success tallies)``.
+    ``progress(done + finished rollouts, total)`` is called in the driver as chunks complete.
+    """
+    executor = executor or Executor()
+    spec = ModelSpec.of(env, disc)
+    register(spec, getattr(env, "unwrapped", env).physics, disc)
+    rr = np.repeat(np.asarray(rows, dtype=np.int64), n)
+    bounds = list(range(0, rr.size, CHUNK))
+    tasks = [RolloutTask(spec, rr[lo:lo + CHUNK], int(seed), (int(stream), i),
+                         1 if executor.parallel else threads) for i, lo in enumerate(bounds)]
+    total = rr.size if total is None else total
+    finished = [done]
+
+    def on_result(i: int, result: ChunkResult) -> None:
+        finished[0] += result.codes.size
+        if progress is not None:
+            progress(finished[0], total)
+
+    results = executor.map(run_chunk, tasks, on_result)
+    codes = np.concatenate([r.codes for r in results]) if results else np.empty(0, dtype=np.int64)
+    tallies = sum((r.tallies for r in results), np.zeros((len(SUCCESS_GROUPS), 3), dtype=np.int64))
+    return rr, codes, tallies
