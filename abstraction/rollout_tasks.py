@@ -15,6 +15,7 @@ process builds the physics once per spec and keeps it.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -91,7 +92,9 @@ class ChunkResult:
     tallies: np.ndarray  # (len(SUCCESS_GROUPS), 3) int64
 
 
-_BUILT: dict[str, tuple[Any, Discretizer]] = {}  # per process: spec key -> (physics, discretiser)
+# spec key -> (pid, physics, discretiser). The pid matters: a forked pool worker inherits the
+# driver's entries, whose physics holds a stepper with threads that do not exist in the child.
+_BUILT: dict[str, tuple[int, Any, Discretizer]] = {}
 
 
 def _spec_key(spec: ModelSpec) -> str:
@@ -100,14 +103,14 @@ def _spec_key(spec: ModelSpec) -> str:
 
 def register(spec: ModelSpec, physics, disc: Discretizer) -> None:
     """Let tasks run in this process use the driver's own physics instead of a rebuild."""
-    _BUILT[_spec_key(spec)] = (physics, disc)
+    _BUILT[_spec_key(spec)] = (os.getpid(), physics, disc)
 
 
 def _built(spec: ModelSpec):
     key = _spec_key(spec)
-    if key not in _BUILT:
-        _BUILT[key] = spec.build()
-    return _BUILT[key]
+    if key not in _BUILT or _BUILT[key][0] != os.getpid():
+        _BUILT[key] = (os.getpid(), *spec.build())
+    return _BUILT[key][1:]
 
 
 def run_chunk(task: RolloutTask) -> ChunkResult:

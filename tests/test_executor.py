@@ -1,0 +1,115 @@
+"""The executor seam: task order, driver-side callbacks, option checks, and a model estimate
+that does not depend on where its rollouts ran; the finer discretiser."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import abstraction
+import sim
+from abstraction import rollout_tasks
+from sim.executor import Executor
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def _fails(x: int) -> int:
+    if x == 3:
+        raise ArithmeticError("task 3")
+    return x
+
+
+@pytest.mark.parametrize("executor", [Executor(), Executor("local", 2)], ids=["here", "pool"])
+def test_map_returns_task_order_and_calls_back_in_the_driver(executor: Executor):
+    seen = []
+    out = executor.map(_square, range(7), lambda i, r: seen.append((i, r)))
+    assert out == [x * x for x in range(7)]
+    assert sorted(seen) == [(i, i * i) for i in range(7)]
+    assert executor.map(_square, []) == []
+
+
+def test_a_task_exception_reaches_the_caller():
+    with pytest.raises(ArithmeticError, match="task 3"):
+        Executor("local", 2).map(_fails, range(5))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(backend="spark"), "backend must be one of local, ray"),
+    (dict(jobs=0), "jobs must be an integer >= 1"),
+    (dict(retries=-1), "retries must be an integer >= 0"),
+    (dict(address="auto"), "address is only meaningful with backend='ray'"),
+    (dict(backend="ray", cpus=0), "cpus must be an integer >= 1"),
+])
+def test_bad_options_are_named(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Executor(**kwargs)
+
+
+@pytest.fixture(scope="module")
+def tiny_env():
+    env = sim.RacetrackEnv("tiny")
+    yield env
+    env.close()
+
+
+def _estimate(env, **kwargs):
+    return abstraction.estimate_model(env, samples=3, seed=5, cache_dir=None, holdout_pairs=30, holdout_samples=4,
+                                      **kwargs)
+
+
+def test_the_estimate_is_the_same_here_threaded_and_in_a_pool(tiny_env, monkeypatch):
+    monkeypatch.setattr(rollout_tasks, "CHUNK", 500)  # several tasks per stream
+    mdp1, r1 = _estimate(tiny_env, jobs=1)
+    for kwargs in (dict(jobs=2), dict(executor=Executor("local", 2))):
+        mdp2, r2 = _estimate(tiny_env, **kwargs)
+        assert (r1.counts != r2.counts).nnz == 0
+        np.testing.assert_array_equal(r1.holdout_rows, r2.holdout_rows)
+        np.testing.assert_array_equal(r1.holdout_tv, r2.holdout_tv)
+        assert r1.success == r2.success
+        assert (mdp1.T != mdp2.T).nnz == 0
+
+
+def test_the_draws_depend_on_the_seed(tiny_env):
+    _, a = _estimate(tiny_env)
+    _, b = abstraction.estimate_model(tiny_env, samples=3, seed=6, cache_dir=None, holdout_pairs=0)
+    assert (a.counts != b.counts).nnz > 0
+
+
+def test_progress_reaches_the_total_in_the_driver(tiny_env, monkeypatch):
+    monkeypatch.setattr(rollout_tasks, "CHUNK", 700)
+    calls = []
+    _, report = _estimate(tiny_env, executor=Executor("local", 2), progress=lambda d, t: calls.append((d, t)))
+    assert calls[-1] == (report.n_rollouts, report.n_rollouts)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
+def test_resolution_two_splits_each_cell_into_four(tiny_env):
+    coarse = abstraction.Discretizer.for_env(tiny_env)
+    fine = abstraction.Discretizer.for_env(tiny_env, resolution=2)
+    assert fine.n_states == 4 * coarse.n_states
+    rng = np.random.default_rng(0)
+    s = rng.integers(0, fine.n_states, size=2000)
+    x = fine.sample(s, rng)
+    np.testing.assert_array_equal(fine.states_of(x), s)  # every sample maps back to its fine state
+    # a fine state lies inside the coarse state of its map cell at the same velocity
+    np.testing.assert_array_equal(coarse.states_of(x), coarse.states_of(fine.centre(s)))
+    np.testing.assert_allclose(fine.centre(s)[:, :2] % 0.5, 0.25)
+
+
+def test_resolution_the_walls_cannot_reach_is_refused(tiny_env):
+    with pytest.raises(ValueError, match="resolution below 4"):
+        abstraction.Discretizer.for_env(tiny_env, resolution=4)
+    with pytest.raises(ValueError, match="resolution must be an integer >= 1"):
+        abstraction.Discretizer.for_env(tiny_env, resolution=0)
+    with pytest.raises(ValueError, match="prior_weight > 0 needs resolution 1"):
+        abstraction.estimate_model(tiny_env, samples=1, resolution=2, prior_weight=1.0, cache_dir=None)
+
+
+def test_a_fine_model_is_a_row_stochastic_mdp(tiny_env):
+    mdp, report = abstraction.estimate_model(tiny_env, samples=2, seed=0, cache_dir=None, holdout_pairs=0, resolution=2)
+    rows = np.asarray(mdp.T.sum(axis=1)).ravel()
+    np.testing.assert_allclose(rows, 1.0)
+    assert report.domain.states.n_states == mdp.n_states == 4 * abstraction.Discretizer.for_env(tiny_env).n_states
