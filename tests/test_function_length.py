@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("models", "sim", "abstraction", "learning", "experiments")
 MAX_LINES = 80
 # Being rewritten on another branch; each entry must still be over the limit (else drop it).
-PENDING = {"abstraction/estimate.py::estimate_model"}
+PENDING: set[str] = set()
 
 
 def long_functions(limit: int = MAX_LINES) -> dict[str, int]:

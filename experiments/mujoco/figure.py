@@ -26,11 +26,17 @@ from experiments import registry
 from experiments.output import csv_text
 
 METHODS = registry.MUJOCO_FIG7
+# results keys of the methods this module's claims name
+_KEYS = registry.keys(registry.MUJOCO_FIG7)
+BOOT_MMP, MC_MMP, MC_LPAL, BOOT_LPAL = (_KEYS[m.name] for m in (
+    registry.BOOTSTRAPPED_MMP, registry.MMP, registry.LPAL, registry.BOOTSTRAPPED_LPAL))
+
 DEMO_LENGTH = {"racetrack-1": 20, "racetrack-2": 40}
 METRICS = ("reward_per_step", "steps_to_finish", "wall_contacts_per_step", "finish_rate")
 LABELS = {"reward_per_step": "reward per step", "steps_to_finish": "steps to the finish",
           "wall_contacts_per_step": "wall contacts per step", "finish_rate": "finish rate"}
 QUICK = dict(seeds=1, max_trajectories=2, episodes=10)
+FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 MAX_STEPS = 200
 
 _STATE: dict = {}
@@ -223,23 +229,23 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
 
     ns = sorted({n for (_, n) in summary})
     out = []
-    if ("bootstrapped_mmp", 1) in summary and ("monte_carlo_mmp", 1) in summary:
-        out.append(f"* One demonstration: bootstrapped MMP reaches {ratio('bootstrapped_mmp', 1):.3f} of the expert's "
-                   f"reward per step, Monte Carlo MMP {ratio('monte_carlo_mmp', 1):.3f} (paper: bootstrapped MMP near "
+    if (BOOT_MMP, 1) in summary and (MC_MMP, 1) in summary:
+        out.append(f"* One demonstration: bootstrapped MMP reaches {ratio(BOOT_MMP, 1):.3f} of the expert's "
+                   f"reward per step, Monte Carlo MMP {ratio(MC_MMP, 1):.3f} (paper: bootstrapped MMP near "
                    "optimal, Monte Carlo MMP clearly below). Over n = " + ", ".join(str(n) for n in ns) +
-                   ": bootstrapped " + ", ".join(f"{ratio('bootstrapped_mmp', n):.2f}" for n in ns) +
-                   "; Monte Carlo " + ", ".join(f"{ratio('monte_carlo_mmp', n):.2f}" for n in ns) + ".")
-    if ("bootstrapped_lpal", 1) in summary:
-        s1 = summary[("bootstrapped_lpal", 1)]
+                   ": bootstrapped " + ", ".join(f"{ratio(BOOT_MMP, n):.2f}" for n in ns) +
+                   "; Monte Carlo " + ", ".join(f"{ratio(MC_MMP, n):.2f}" for n in ns) + ".")
+    if (BOOT_LPAL, 1) in summary:
+        s1 = summary[(BOOT_LPAL, 1)]
         walls, finish = s1["wall_contacts_per_step"][0], s1["finish_rate"][0]
         how = ("it hits walls far more than the expert, as the paper's LPAL maximises the off-road feature"
                if walls > 2 * expert["wall_contacts_per_step"] else
                "it rarely finishes: its bounds v^E_i (Eq. 19) are each the best count of one feature alone, so no "
                "policy comes near all three and the LP trades the finish for on-road steps")
-        out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio('bootstrapped_lpal', 1):.2f} of the expert at "
+        out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio(BOOT_LPAL, 1):.2f} of the expert at "
                    f"n = 1, {walls:.2f} wall contacts per step, finish rate {finish:.2f}): {how}.")
-    if ("monte_carlo_lpal", 1) in summary:
-        out.append(f"* Monte Carlo LPAL does not fail here ({ratio('monte_carlo_lpal', 1):.2f} at n = 1): the "
+    if (MC_LPAL, 1) in summary:
+        out.append(f"* Monte Carlo LPAL does not fail here ({ratio(MC_LPAL, 1):.2f} at n = 1): the "
                    "paper's LPAL failure does not carry over. Not isolated; one candidate: the MuJoCo expert touches "
                    "walls on ~13% of its steps, so the demonstrated off-road count is high and beating it on every "
                    "feature does not require hitting walls.")
@@ -268,8 +274,12 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
 def reproduce(args: argparse.Namespace) -> int:
     from experiments.output import atomic_write_bytes, atomic_write_text, stamp
 
-    seeds, n_max, episodes = ((QUICK["seeds"], QUICK["max_trajectories"], QUICK["episodes"]) if args.quick
-                              else (args.seeds, args.max_trajectories, args.episodes))
+    from experiments.argtypes import preset
+    from experiments.preflight import check_output_dir
+
+    given = {k: getattr(args, k) for k in FULL}  # explicit flags beat --quick
+    seeds, n_max, episodes = (preset(given[k], args.quick, QUICK[k], FULL[k]) for k in FULL)
+    check_output_dir(args.out, "--out")
     if seeds < 1 or n_max < 1 or episodes < 1:
         raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
     keys = tuple(e.key for e in METHODS)
@@ -302,8 +312,11 @@ def reproduce(args: argparse.Namespace) -> int:
         rows.extend(out)
     print(file=sys.stderr)
     rows.append(_expert_row(args.track, args.samples, max(episodes, 20)))
-    command = "apprentice reproduce mujoco" + (" --quick" if args.quick else
-                                               f" --seeds {seeds} --max-trajectories {n_max} --episodes {episodes}")
+    command = "apprentice reproduce mujoco" + (" --quick" if args.quick else "")
+    for flag, key, value in (("--seeds", "seeds", seeds), ("--max-trajectories", "max_trajectories", n_max),
+                             ("--episodes", "episodes", episodes)):
+        if not args.quick or given[key] is not None:
+            command += f" {flag} {value}"
     if args.track != "racetrack-1":
         command += f" --track {args.track}"
     if args.methods:
