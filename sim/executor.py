@@ -134,14 +134,30 @@ def ensure_ray(address: str | None = None, cpus: int | None = None):
                                   "log_to_driver": False, "ignore_reinit_error": True}
         if address is None:
             kwargs.update(include_dashboard=False, num_cpus=cpus)
+            # Ray starts its workers at nice 15; on a machine shared with other jobs that makes
+            # a sweep yield to all of them, where the local pool's workers run at normal priority.
+            os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(address=address, **kwargs)
     return ray
 
 
+def _apply(fn: Callable[[Any], Any], task: Any) -> Any:
+    return fn(task)
+
+
+_REMOTE_APPLY: list = []  # the one remote function: exported once, whatever ``fn`` each map runs
+
+
+def _remote_apply(ray):
+    if not _REMOTE_APPLY:
+        _REMOTE_APPLY.append(ray.remote(_apply))
+    return _REMOTE_APPLY[0]
+
+
 def _map_ray(fn, tasks, on_result, address, retries: int, cpus: int | None):
     ray = ensure_ray(address, cpus)
-    remote = ray.remote(max_retries=retries)(fn)
-    refs = [remote.remote(task) for task in tasks]
+    remote = _remote_apply(ray).options(max_retries=retries)
+    refs = [remote.remote(fn, task) for task in tasks]
     index = {ref: i for i, ref in enumerate(refs)}
     out: list[Any] = [None] * len(tasks)
     pending = list(refs)
