@@ -13,8 +13,7 @@ the :class:`Entry` tuples at the end of this module (:data:`FIG5`, :data:`FIG7`,
 
 Options
     The learners run with ``learning``'s defaults except where an entry's ``options`` say
-    otherwise; all non-default options are set in :data:`MMP_OPTIONS` and
-    :data:`BOOTSTRAP_INITIAL` below and nowhere else.
+    otherwise; the only non-default option is :data:`BOOTSTRAP_INITIAL` below.
 """
 
 from __future__ import annotations
@@ -31,37 +30,8 @@ from learning import MDP
 
 # ---- options ---------------------------------------------------------------------------
 
-# MMP's subgradient options, by where it runs. Defaults elsewhere (the gridworld).
-#
-# "mujoco" (``apprentice race``, ``reproduce mujoco``): MMP's loss (Eqs. 8, 17) compares
-# values in reward units with a margin of 1 per deviating action, so its minimiser has a
-# scale: on the estimated racetrack the value differences between actions are small next
-# to that margin unless the weights are large (the loss at ``c (5, 0, 200)`` keeps falling
-# up to ``|w|`` ~ 1000), while the default steps (10 / sqrt(t), normalised) cannot leave a
-# ball of radius ~140 and stop in a local minimum that rewards wall contacts. A constant
-# normalised step of 1000 explores the scale the loss needs; the best iterate is kept.
-# 20 iterations: on three racetrack-1 demonstrations the learned policy's model reward per
-# step moved by at most 0.09 against 50 iterations (the expert's is 12.14). Monte Carlo and
-# bootstrapped MMP share them, so the comparison stays fair.
-#
-# "racetrack" (Fig. 7 on the discrete tracks): the margin must beat deviation costs with
-# weights of order 100 (the true weights are 5 and 200), so each MMP variant takes the best
-# of a small grid (defaults; step 10 / 30 constant; step 100 / sqrt with 30 / 50 iterations),
-# tuned on one trajectory with seeds 100-102 of both tracks, seeds the experiments do not use.
-MMP_OPTIONS: Mapping[str, Mapping[str, Mapping[str, Any]]] = MappingProxyType({
-    "mujoco": {
-        "mmp": {"step": 1000.0, "schedule": "constant", "iterations": 20},
-        "bootstrapped-mmp": {"step": 1000.0, "schedule": "constant", "iterations": 20},
-    },
-    "racetrack": {
-        "mmp": {"step": 10.0, "schedule": "constant", "iterations": 50},  # tuning: 0.991 of the expert
-        "bootstrapped-mmp": {"step": 30.0, "schedule": "constant", "iterations": 30},  # tuning: 0.886
-    },
-})
-MMP_OPTIONS_NOTE = (
-    "MMP subgradient options (tuned on seeds 100-102, one trajectory, both tracks): Monte Carlo MMP "
-    "step 10 constant, 50 iterations (0.991 of the expert in tuning); bootstrapped MMP step 30 constant, 30 iterations (0.886)."
-)
+# MMP runs with learning's defaults everywhere: its optimiser needs no step constant and
+# chooses its regulariser from the demonstrations (learning.margin), so no domain has options.
 # The analytically bootstrapped learners of Fig. 7 take alpha from the demonstrations' first
 # states (learning.mdp.with_initial): on racetrack 2's random start, the model's alpha puts
 # almost all occupancy on states one demonstration never saw, and Eqs. 17/19 then barely
@@ -166,9 +136,7 @@ class Method:
     def run(self, mdp: MDP, demos, context: Context, options: Mapping[str, Any] | None = None
             ) -> tuple[np.ndarray, np.ndarray | None]:
         """``(policy (S, A), weights or None)`` with the ``apprentice race`` options."""
-        if options is None:
-            options = MMP_OPTIONS["mujoco"].get(self.name, {})
-        out = self.learn(mdp, demos, context, options)
+        out = self.learn(mdp, demos, context, options or {})
         return out.policy, out.weights
 
 
@@ -253,8 +221,6 @@ def _entry(name: str, key: str | None = None, label: str | None = None, *,
     return Entry(m, key or m.key, label or m.label, MappingProxyType(options), paper_seconds)
 
 
-_RT, _MJ = MMP_OPTIONS["racetrack"], MMP_OPTIONS["mujoco"]
-
 # Fig. 5 (racetracks): LPAL on generalised counts and the generalisers alone
 FIG5 = (
     _entry("lpal+complete-policy", "lpal_complete", "LPAL with complete policy", paper_seconds=(3.98, 2.3)),
@@ -265,22 +231,21 @@ FIG5 = (
 )
 # Fig. 7 (racetracks): Monte Carlo and analytically bootstrapped MMP and LPAL
 FIG7 = (
-    _entry("mmp", paper_seconds=(356.51, 306.27), **_RT["mmp"]),
+    _entry("mmp", paper_seconds=(356.51, 306.27)),
     _entry("bootstrapped-mmp", label="analytically bootstrapped MMP", paper_seconds=(694.73, 698.4),
-           **_RT["bootstrapped-mmp"], initial=BOOTSTRAP_INITIAL),
+           initial=BOOTSTRAP_INITIAL),
     _entry("lpal", paper_seconds=(4.04, 2.47)),
     _entry("bootstrapped-lpal", label="analytically bootstrapped LPAL", paper_seconds=(59.57, 62.81),
            initial=BOOTSTRAP_INITIAL),
 )
 FIG7_DIAGNOSTIC = (
-    _entry("bootstrapped-mmp", "bootstrapped_mmp_model_start", "bootstrapped MMP, alpha = the model's (diagnostic)",
-           **_RT["bootstrapped-mmp"]),
+    _entry("bootstrapped-mmp", "bootstrapped_mmp_model_start", "bootstrapped MMP, alpha = the model's (diagnostic)"),
     _entry("bootstrapped-lpal", "bootstrapped_lpal_model_start", "bootstrapped LPAL, alpha = the model's (diagnostic)"),
 )
 # Fig. 7 in MuJoCo (``apprentice reproduce mujoco``)
 MUJOCO_FIG7 = (
-    _entry("mmp", **_MJ["mmp"]),
-    _entry("bootstrapped-mmp", **_MJ["bootstrapped-mmp"]),
+    _entry("mmp"),
+    _entry("bootstrapped-mmp"),
     _entry("lpal"),
     _entry("bootstrapped-lpal"),
 )

@@ -111,7 +111,7 @@ def test_mmp_options_are_checked_by_name(learner, option, value, message):
 
 def test_mmp_accepts_integral_floats():
     mdp, _, demos = small()
-    assert mmp(mdp, demos, iterations=3.0).iterations <= 3
+    assert mmp(mdp, demos, optimizer="subgradient", iterations=3.0).iterations <= 3
 
 
 @pytest.mark.parametrize("option, value, message", [
