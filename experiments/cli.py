@@ -49,12 +49,15 @@ def _on_sigterm(signum, frame) -> None:
 
 
 def _expected_errors() -> tuple[type[BaseException], ...]:
-    """Bad input, the file system, memory, and the learners' solver failure (if loaded: the
-    CLI does not import the learners just to name their error)."""
+    """Bad input, the file system, memory, the learners' solver failure and a missing
+    executor backend (if loaded: the CLI does not import them just to name their errors)."""
     errors: list[type[BaseException]] = [ValueError, OSError, MemoryError]
     learning_errors = sys.modules.get("learning.errors")
     if learning_errors is not None:
         errors.append(learning_errors.SolverError)
+    executor = sys.modules.get("sim.executor")  # --backend ray without the ray extra
+    if executor is not None:
+        errors.append(executor.BackendUnavailable)
     return tuple(errors)
 
 

@@ -113,3 +113,22 @@ def test_a_fine_model_is_a_row_stochastic_mdp(tiny_env):
     rows = np.asarray(mdp.T.sum(axis=1)).ravel()
     np.testing.assert_allclose(rows, 1.0)
     assert report.domain.states.n_states == mdp.n_states == 4 * abstraction.Discretizer.for_env(tiny_env).n_states
+
+
+
+def test_without_the_ray_extra_the_cli_says_how_to_install_it(monkeypatch, capsys, tmp_path):
+    import builtins
+
+    from experiments.cli import main
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    code = main(["reproduce", "table2", "--quick", "--seeds", "1", "--backend", "ray", "--output-dir", str(tmp_path)])
+    assert code == 2
+    assert "pip install -e '.[ray]'" in capsys.readouterr().err
