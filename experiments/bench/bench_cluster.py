@@ -119,7 +119,9 @@ def _overhead(track: str) -> tuple[list[str], float]:
 
 
 def run(quick: bool = False) -> str:
-    track, samples = ("tiny", 40) if quick else ("racetrack-1", 10)
+    # racetrack-1 has 28,000 rolled-out pairs: 14 samples make 12 nearly full chunks, an even
+    # split between two workers (a 13th chunk would leave one worker idle at the end).
+    track, samples = ("tiny", 40) if quick else ("racetrack-1", 14)
     load = os.getloadavg()
     os.environ.setdefault("APPRENTICE_CACHE_DIR", tempfile.mkdtemp(prefix="bench-cluster-"))
     scaling_rows, scaling = _scaling(track, samples)
