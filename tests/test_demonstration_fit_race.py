@@ -14,7 +14,7 @@ def _race(tmp_path, *extra):
     argv = ["race", "--track", "tiny", "--samples", "3", "--episodes", "3", "--holdout-pairs", "10", "--no-compare",
             "--cache-dir", str(tmp_path / "cache"), "--rerun", str(rrd), *extra]
     code = main(argv)
-    return code, json.loads((rrd.parent / "results.json").read_text()) if code == 0 else None
+    return code, json.loads(rrd.with_suffix(".results.json").read_text()) if code == 0 else None
 
 
 @pytest.fixture(scope="module")

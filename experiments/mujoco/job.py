@@ -13,8 +13,9 @@ Stages (each with a progress bar; a summary table at the end):
 4. learn with the chosen method, and with Monte Carlo MMP for comparison;
 5. race: drive the expert, the learned policy and MC-MMP's policy for ``episodes``
    seeded episodes each (the same seeds for all: common random numbers);
-6. write one ``.rrd`` (the demonstrations and the learned policy's episodes as labelled
-   runs, with the discrete state and action per step) and ``results.json`` beside it.
+6. write one ``.rrd`` (the demonstrations and every raced policy's episodes as labelled
+   runs, with the discrete state and action per step, the results table and the learned
+   weights) and ``<recording>.results.json`` beside it (``runs/race.results.json``).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from experiments import registry
 from experiments.mujoco.demonstration_fit import ACTIONS, MODELS, demonstration_stage
 from experiments.preflight import check_input_file, check_output_dir, check_output_file
 from experiments.registry import Context, method as find_method
-from learning.domains.racetrack import TRUE_WEIGHTS
+from learning.domains.racetrack import FEATURE_NAMES, TRUE_WEIGHTS
 from learning.resources import require_fits
 from sim.driving import demonstrations_metadata
 
@@ -64,7 +65,7 @@ class RaceConfig:
     jobs: int | None = None
     cache_dir: Path | None = None  # None: abstraction's default (runs/cache)
     no_cache: bool = False
-    rerun: Path | None = None  # default runs/race.rrd (results.json beside it)
+    rerun: Path | None = None  # default runs/race.rrd (results in runs/race.results.json)
     policy_mode: str = "greedy"
     holdout_pairs: int = 1000
     model: str = "demonstrations"  # the learners' model: "demonstrations" (demonstration-aware) or "uniform"
@@ -102,13 +103,23 @@ class RaceConfig:
         find_method(self.method)  # unknown names fail before any work
         # outputs are proved writable now, not after the estimate, the learning and the race
         check_output_file(self.rrd_path, "--rerun")
-        check_output_file(self.rrd_path.with_name("results.json"), "--rerun (results.json beside it)")
+        check_output_file(self.results_path, "--rerun (the results file beside it)")
         if not self.no_cache and self.cache_dir is not None:
             check_output_dir(self.cache_dir, "--cache-dir")
 
     @property
     def rrd_path(self) -> Path:
         return self.rerun or Path("runs") / "race.rrd"
+
+    @property
+    def results_path(self) -> Path:
+        """Named after the recording, so two runs with their own recordings never share it."""
+        return results_path_for(self.rrd_path)
+
+
+def results_path_for(rrd: Path) -> Path:
+    """``runs/race.rrd`` -> ``runs/race.results.json``."""
+    return Path(rrd).with_suffix(".results.json")
 
 
 @dataclass
@@ -276,29 +287,29 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
             runs = [PolicyRun("expert", shown.expert),
                     *_learn(cfg, chosen, learn_mdp, shown, Context(shown.expert, domain.coordinates), stages)]
             _race(cfg, env, disc, runs, recorder, stages)
+            with stages.stage("check model vs MuJoCo", len(runs)) as st:
+                expert_rps = None
+                for run in runs:
+                    results[run.slot] = _evaluate(cfg, env, domain, run, expert_rps)
+                    expert_rps = expert_rps or results["expert"]["reward_per_step"]
+                    st.advance()
+            for run in runs[1:]:  # the race's own checks, before the table goes into the recording
+                block = results[run.slot]
+                block["trust_warnings"] = block.get("trust_warnings", []) + race_check(block, results["expert"])
+            _record_results(recorder, results, runs, domain)
             recorder.close()
         except BaseException:
             recorder.abort()
             env.close()
             raise
-        with stages.stage("check model vs MuJoCo", len(runs)) as st:
-            expert_rps = None
-            for run in runs:
-                results[run.slot] = _evaluate(cfg, env, domain, run, expert_rps)
-                expert_rps = expert_rps or results["expert"]["reward_per_step"]
-                st.advance()
     if cfg.compare and chosen.key == COMPARED:
         results[COMPARED] = results["learned"]  # the chosen method is the comparison: same keys, one run
     env.close()
-    for run in runs[1:]:
-        block = results.get(run.slot)
-        if block is not None:
-            block["trust_warnings"] = block.get("trust_warnings", []) + race_check(block, results["expert"])
     results["diagnosis"] = diagnose(results, [run.slot for run in runs])
     results["stages"] = stages.seconds
     results["rrd"] = str(rrd)
     results["runs"] = {"demonstration": len(shown.trajectories), "learned": cfg.episodes}
-    out = rrd.with_name("results.json")
+    out = cfg.results_path
     atomic_write_text(out, json.dumps(results, indent=2, sort_keys=False, default=float) + "\n")
     results["results_path"] = str(out)
     return results
@@ -375,15 +386,30 @@ def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, st
 
 
 def _race(cfg: RaceConfig, env, disc, runs: list[PolicyRun], recorder, stages: Stages) -> None:
-    """Stage 5: every policy over the same seeded episodes (common random numbers); the
-    learned policy's episodes go to the recording."""
+    """Stage 5: every policy over the same seeded episodes (common random numbers), each
+    recorded under its own label (``/runs/<slot>/<episode>``)."""
     with stages.stage("race in MuJoCo", cfg.episodes * len(runs)) as st:
         for run in runs:
             ctl = abstraction.TablePolicy(run.policy, disc, mode=cfg.policy_mode, seed=cfg.seed)
-            rec = recorder if run.slot == "learned" else None
             run.episodes = sim.drive(env, _Counting(ctl, st), episodes=cfg.episodes, seed=cfg.seed,
-                                     recorder=rec, label="learned", discretizer=disc)
+                                     recorder=recorder, label=run.slot, discretizer=disc)
             st.advance()
+
+
+def _record_results(recorder, results: dict[str, Any], runs: list[PolicyRun], domain) -> None:
+    """The results table, every learner's weights and, as a heat map per road cell, the
+    value at rest of its policy under its learned reward (Eq. 1 with w's reward)."""
+    from experiments.mujoco.summary import summary_markdown
+    from learning.domains.racetrack import N_VELOCITIES, velocity_index
+
+    recorder.log_table(summary_markdown(results))
+    at_rest = np.arange(domain.states.n_cells) * N_VELOCITIES + int(velocity_index(0, 0))
+    for run in runs:
+        weights = (run.learning or {}).get("weights")
+        if weights is not None:
+            recorder.log_weights(run.slot, weights, names=FEATURE_NAMES)
+            values = learning.evaluate(domain.mdp, greedy(run.policy), np.asarray(weights))
+            recorder.log_cell_values(run.slot, domain.states.cells, values[at_rest])
 
 
 def _evaluate(cfg: RaceConfig, env, domain, run: PolicyRun, expert_rps: float | None) -> dict[str, Any]:
