@@ -27,7 +27,7 @@ def _run(args: argparse.Namespace, resolution: int, scratch: Path) -> dict:
     from experiments.mujoco.job import RaceConfig, run_race
 
     cfg = RaceConfig(track=args.track, demos=args.demos, episodes=args.episodes, samples=args.samples,
-                     resolution=resolution, jobs=args.jobs, rerun=scratch / f"race-r{resolution}.rrd",
+                     resolution=resolution, jobs=args.jobs, rerun=scratch / f"race-r{resolution}.rrd", compare=False,
                      executor=executor_from(args, args.jobs) if args.backend == "ray" else None)
     t0 = time.perf_counter()
     results = run_race(cfg, command=f"apprentice race --resolution {resolution}")
@@ -38,7 +38,7 @@ def _run(args: argparse.Namespace, resolution: int, scratch: Path) -> dict:
 def _row(resolution: int, r: dict) -> str:
     learned, expert, model = r["learned"], r["expert"], r["model"]
     stages = r["stages"]
-    return (f"| {resolution} | {model['pairs_estimated']:,} | {model['rollouts']:,} | {stages['estimate / load model']['seconds']:.0f} "
+    return (f"| {resolution} | {model['pairs_estimated']:,} | {model['rollouts']:,} | {model['seconds']:.0f} "
             f"| {stages['learn']['seconds']:.1f} | {expert['reward_per_step']:.2f} | {learned['reward_per_step']:.2f} "
             f"| {learned['reward_ratio_to_expert']:.3f} | {learned['steps_to_finish']:.1f} "
             f"| {learned['wall_contacts_per_step']:.3f} | {learned['finish_rate']:.0%} | {model['holdout_tv_mean']:.3f} |")
@@ -53,7 +53,7 @@ def report(args: argparse.Namespace, runs: dict[int, dict], command: str) -> str
         "seeded MuJoCo episodes per policy, the same seeds at every resolution. Resolution r splits every map cell "
         "into r x r discrete cells and keeps the paper's velocity levels, actions and one-second decision period, "
         "so reward per step compares across rows (5 per on-road step, 200 at the finish).", "",
-        "| cells per map cell (r) | pairs estimated | rollouts | estimate s | learn s | expert reward/step "
+        "| cells per map cell (r) | pairs estimated | rollouts | estimate s (when made, if cached) | learn s | expert reward/step "
         "| learned reward/step | ÷ expert | steps to finish | walls/step | finished | held-out TV |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *(_row(r, runs[r]) for r in sorted(runs)), "",
@@ -66,8 +66,9 @@ def report(args: argparse.Namespace, runs: dict[int, dict], command: str) -> str
         lines.append(f"At r = {r} the learned table's reward per step in MuJoCo is {diff:+.2f} against the paper's "
                      f"resolution ({runs[r]['learned']['reward_per_step']:.2f} vs {base['learned']['reward_per_step']:.2f}); "
                      f"its expert's is {runs[r]['expert']['reward_per_step'] - base['expert']['reward_per_step']:+.2f}. "
-                     f"The estimate took {runs[r]['stages']['estimate / load model']['seconds'] / max(base['stages']['estimate / load model']['seconds'], 1e-9):.1f}x "
-                     "the time of r = 1 (wall clock, on a shared machine). One model seed and one set of "
+                     f"The estimate took {runs[r]['model']['seconds'] / max(base['model']['seconds'], 1e-9):.1f}x "
+                     f"the time of r = 1 and the learner {runs[r]['stages']['learn']['seconds'] / max(base['stages']['learn']['seconds'], 1e-9):.0f}x "
+                     "(wall clock, on a shared machine). One model seed and one set of "
                      "demonstrations: a difference of this size is one draw, not a measured trend.")
     lines.append("")
     return "\n".join(lines)
