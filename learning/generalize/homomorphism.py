@@ -13,7 +13,8 @@ Exact shortcuts, none of which changes the result:
   similar states at that distance: one multi-source search per distinct similar set
   (``nearest.nearest_votes``) instead of a growing search per state;
 - only "error <= epsilon?" matters, so a pair is settled by the root self-loop bound, by
-  Eq. 24's linear equalities alone (a least-squares miss larger than epsilon proves the LP
+  per-class invariants that any feasible mapping preserves or a collapsing witness
+  mapping (``transfer_screen``), by Eq. 24's linear equalities alone (a least-squares miss larger than epsilon proves the LP
   infeasible) or by its feasibility form with e fixed to epsilon
   (``transfer_lp.transfer_within``), not by minimising e.
 """
@@ -31,6 +32,7 @@ from ..validate import integer, non_negative
 from .local_mdp import canonical_form, forget_local_models, local_models, local_states, local_transitions, signature
 from .nearest import nearest_votes
 from .transfer_lp import transfer_error, transfer_within
+from .transfer_screen import collapse_witness, proves_infeasible, screen_invariants
 
 # HiGHS's default primal feasibility tolerance: an LP optimum below it is a zero error.
 LP_TOLERANCE = 1e-7
@@ -53,7 +55,8 @@ def _pair_error(key_u: bytes, key_d: bytes, model_u: np.ndarray, model_d: np.nda
     self-loop gap (a lower bound of the error) when it exceeds epsilon; otherwise the
     feasibility form of Eq. 24 with e = epsilon, which gives ``epsilon`` (the error is at
     most that) or ``inf`` (it is above). Algorithm 1 only compares the error with epsilon;
-    ``local_similarity`` gives the error itself."""
+    ``local_similarity`` gives the error itself. Before the LP, ``collapse_witness`` may prove
+    the pair feasible; the caller has already applied ``transfer_screen.proves_infeasible``."""
     if key_u == key_d:
         return 0.0, False
     digest = hashlib.blake2b(key_u + b"|" + key_d + repr(float(epsilon)).encode(), digest_size=20).digest()
@@ -64,6 +67,8 @@ def _pair_error(key_u: bytes, key_d: bytes, model_u: np.ndarray, model_d: np.nda
     bound = float(np.max(np.diagonal(model_u[:, :1, :1], axis1=1, axis2=2) - np.diagonal(model_d[:, :1, :1], axis1=1, axis2=2)))
     if bound > epsilon + LP_TOLERANCE:
         return bound, False
+    if collapse_witness(model_u, model_d, float(epsilon)):
+        return float(epsilon), False
     # HiGHS's feasibility tolerance (1e-7 = LP_TOLERANCE) plays the role of the tolerance on e
     err = float(epsilon) if transfer_within(model_u, model_d, float(epsilon)) else np.inf
     if len(_ERRORS) >= _ERRORS_MAX:
@@ -126,10 +131,26 @@ def soft_local_homomorphism_with_stats(
     demo_classes = np.unique(models.classes[visited])
     # Which demonstrated states each unvisited class may copy from (Algorithm 1 step 14).
     similar_sets: dict[tuple[int, ...], list[int]] = {}
-    for u in np.unique(models.classes[unvisited]).tolist():
+    unvisited_classes = np.unique(models.classes[unvisited])
+    demo_list = demo_classes.tolist()
+    demo_models = [models.models[d] for d in demo_list]
+    demo_invariants = screen_invariants(demo_models)
+    unvisited_invariants = screen_invariants([models.models[u] for u in unvisited_classes.tolist()])
+    demo_root = np.stack([m[:, 0, 0] for m in demo_models]) if demo_list else np.zeros((0, mdp.n_actions))
+    for i, u in enumerate(unvisited_classes.tolist()):
         similar = []
-        for d in demo_classes.tolist():
+        # what _pair_error would find first, for all demonstrated classes at once: the root
+        # self-loop bound, then the invariants (classes with equal keys are the same class)
+        bound = np.max(models.models[u][:, 0, 0][None, :] - demo_root, axis=1)
+        screened_out = proves_infeasible(unvisited_invariants, i, demo_invariants, epsilon)
+        for j, d in enumerate(demo_list):
             stats.pairs_checked += 1
+            if d != u and bound[j] > epsilon + LP_TOLERANCE:
+                stats.errors[(u, d)] = float(bound[j])
+                continue
+            if d != u and screened_out[j]:
+                stats.errors[(u, d)] = np.inf
+                continue
             err, solved = _pair_error(models.keys[u], models.keys[d], models.models[u], models.models[d], epsilon)
             stats.lps_solved += int(solved)
             stats.errors[(u, d)] = err

@@ -21,6 +21,10 @@ import highspy
 import numpy as np
 
 _SOLVER: highspy.Highs | None = None
+# Above this many mapping variables (n m) the QR of _equalities_too_far, O(A (n m)^3), costs
+# more than the LP it would save (e.g. ~0.3 s against ~10 ms at n = m = 15); the LP then
+# decides alone, which it does the same way (the QR is only a proof of the LP's infeasibility).
+QR_MAX_VARIABLES = 100
 
 
 def _solver() -> highspy.Highs:
@@ -150,7 +154,7 @@ def transfer_within(local: np.ndarray, other: np.ndarray, epsilon: float) -> boo
     """
     residual, n, m = _residual(local, other)
     rows = np.vstack([residual, _row_sums(n, m)])
-    if _equalities_too_far(rows, residual.shape[0], m, epsilon):
+    if n * m <= QR_MAX_VARIABLES and _equalities_too_far(rows, residual.shape[0], m, epsilon):
         return False
     row_lower = np.concatenate([np.full(residual.shape[0], -epsilon), np.ones(n)])
     row_upper = np.concatenate([np.full(residual.shape[0], epsilon), np.ones(n)])
