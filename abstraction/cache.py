@@ -31,7 +31,7 @@ import scipy.sparse as sp
 
 from sim.files import atomic_write_bytes, directory_problem
 
-FORMAT = "apprentice.model/2"  # bumped whenever the stored arrays change
+FORMAT = "apprentice.model/3"  # bumped whenever the stored arrays or the draws change
 log = logging.getLogger("apprentice.cache")
 
 

@@ -50,17 +50,18 @@ import scipy.sparse as sp
 from learning import MDP
 from learning.resources import require_fits
 from learning.domains.racetrack import (
-    ACTION_AXIS, ACTION_DELTA, FINISH, N_ACTIONS, N_VELOCITIES, OFF_ROAD, TRUE_WEIGHTS, RacetrackDomain,
+    FINISH, N_ACTIONS, N_VELOCITIES, OFF_ROAD, TRUE_WEIGHTS, RacetrackDomain,
     RacetrackDynamics, build_racetrack_mdp, racetrack_outcomes, start_distribution,
 )
-from sim import step_batch
-from sim.actions import velocity_levels
+from sim.executor import Executor
 
 from . import cache as model_cache
 from .cost import estimation_cost
 from .discretizer import VELOCITY_SPREAD, Discretizer
+from .rollout_tasks import CHUNK, outcome_codes, run_rollouts, success_rates
 
-CHUNK = 32_768  # rollouts per step_batch call (progress granularity; memory stays small)
+__all__ = ["CHUNK", "ModelReport", "analytic_outcome_matrix", "dynamics_from_matrix", "estimate_model",
+           "outcome_codes", "outcome_matrix", "row_tv"]
 Progress = Callable[[int, int], None]
 
 
@@ -130,11 +131,6 @@ def outcome_matrix(codes: np.ndarray, rows: np.ndarray, n_rows: int, n_states: i
     return m
 
 
-def outcome_codes(next_states: np.ndarray, wall: np.ndarray, finished: np.ndarray, n_states: int) -> np.ndarray:
-    """One column of the (2S+1) outcome coding per rollout."""
-    return np.where(finished, 2 * n_states, np.where(wall, n_states + next_states, next_states)).astype(np.int64)
-
-
 def analytic_outcome_matrix(disc: Discretizer) -> sp.csr_matrix:
     """Section 7.4's model (0.9/0.5, off-road = stay and stop) in the same (S*A, 2S+1) coding."""
     S = disc.n_states
@@ -160,53 +156,7 @@ def row_tv(P: sp.csr_matrix, Q: sp.csr_matrix) -> np.ndarray:
     return 0.5 * np.asarray(abs(sp.csr_matrix(P) - sp.csr_matrix(Q)).sum(axis=1)).ravel()
 
 
-# ---- rollouts ------------------------------------------------------------------------------------
-
-def _rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, rng: np.random.Generator, jobs: int | None,
-              progress: Progress | None, done: int, total: int):
-    """``n`` rollouts of each pair in ``rows``. Returns, per rollout: its pair row, start state,
-    outcome code, final continuous state, wall contact and finish flags."""
-    rr = np.repeat(rows, n)
-    starts = disc.sample(rr // N_ACTIONS, rng)
-    actions = rr % N_ACTIONS
-    nxt = np.empty_like(starts)
-    wall = np.empty(rr.size, dtype=bool)
-    fin = np.empty(rr.size, dtype=bool)
-    for lo in range(0, rr.size, CHUNK):
-        hi = min(rr.size, lo + CHUNK)
-        out = step_batch(env, starts[lo:hi], actions[lo:hi], seed=rng, nthread=jobs)
-        nxt[lo:hi], wall[lo:hi], fin[lo:hi] = out.next_states, out.wall_contact, out.finished
-        if progress is not None:
-            progress(done + hi, total)
-    # A finishing rollout may end anywhere past the line; its next state is the restart.
-    ns = np.zeros(rr.size, dtype=np.int64)
-    ns[~fin] = disc.states_of(nxt[~fin])
-    return rr, starts, outcome_codes(ns, wall, fin, disc.n_states), nxt, wall, fin
-
-
-def _success_rates(starts: np.ndarray, actions: np.ndarray, nxt: np.ndarray, wall: np.ndarray, fin: np.ndarray) -> dict:
-    """Measured P(the changed axis reaches its target level) for effective accelerations
-    without a wall contact or a finish, by the |level| of the changed axis (the paper's
-    "low" = |level| <= 1 with 0.9, "high" = 2 with 0.5), and P(level unchanged)."""
-    axis, delta = ACTION_AXIS[actions], ACTION_DELTA[actions]
-    changes = axis >= 0
-    ax = np.where(changes, axis, 0)
-    idx = np.arange(actions.size)
-    level = velocity_levels(starts[:, 2:4])[idx, ax]
-    target = np.clip(level + delta, -2, 2)
-    after = velocity_levels(nxt[:, 2:4])[idx, ax]
-    ok = changes & (target != level) & ~wall & ~fin
-    out = {}
-    for name, sel, paper in (("low", np.abs(level) <= 1, 0.9), ("high", np.abs(level) == 2, 0.5)):
-        m = ok & sel
-        k = int(m.sum())
-        out[name] = {
-            "paper": paper, "rollouts": k,
-            "success": float(np.mean(after[m] == target[m])) if k else float("nan"),
-            "unchanged": float(np.mean(after[m] == level[m])) if k else float("nan"),
-        }
-    return out
-
+# ---- held-out distance ----------------------------------------------------------------------
 
 def _sampling_floor(P: sp.csr_matrix, rows: np.ndarray, n: int, rng: np.random.Generator,
                     n_estimate: int | None = None) -> np.ndarray:
@@ -238,12 +188,14 @@ def estimate_model(
     gamma: float = 0.99,
     start: str | None = None,
     velocity_spread: float = VELOCITY_SPREAD,
+    resolution: int = 1,
     prior_weight: float = 0.0,
     holdout_pairs: int = 1000,
     holdout_samples: int = 50,
     cache_dir: str | Path | None = "default",
     progress: Progress | None = None,
     check_size: bool = True,
+    executor: Executor | None = None,
 ) -> tuple[MDP, ModelReport]:
     """Estimate the discrete MDP of ``env`` (a ``sim.RacetrackEnv``, wrapped or not).
 
@@ -253,25 +205,32 @@ def estimate_model(
     ``holdout_pairs`` random pairs get ``holdout_samples`` fresh rollouts each for the
     held-out distance (0 to skip). ``cache_dir``: ``"default"`` (``$APPRENTICE_CACHE_DIR``
     or ``runs/cache``), a directory, or None (no cache). ``progress(done, total)`` is
-    called as rollouts complete. Returns ``(mdp, report)``; ``report.domain`` is the
-    ``RacetrackDomain`` of the estimated model (for ``learning.domains.racetrack_metrics``).
+    called as rollouts complete. ``executor`` (a ``sim.executor.Executor``) runs the rollouts
+    as chunk tasks carrying their own seeds (:mod:`abstraction.rollout_tasks`), so the estimate
+    is the same on every backend; the default runs them here with ``jobs`` threads.
+    ``resolution`` splits every map cell into ``resolution`` x ``resolution`` discrete cells
+    (:class:`Discretizer`; the analytic model, the prior and ``analytic_tv`` exist at 1 only).
+    Returns ``(mdp, report)``; ``report.domain`` is the ``RacetrackDomain`` of the estimated
+    model (for ``learning.domains.racetrack_metrics``).
     A corrupt cache file is moved aside and recomputed; a second process asking for a
     model being estimated waits for it. With ``check_size`` (the default) an estimate that
     would not fit in free memory raises ``learning.resources.ResourceLimitError`` first.
     """
     _check_options(samples, prior_weight, holdout_pairs, holdout_samples, jobs)
+    if prior_weight > 0 and resolution != 1:
+        raise ValueError("prior_weight > 0 needs resolution 1: the analytic model exists on the paper's grid only")
     base = getattr(env, "unwrapped", env)
     if getattr(base, "action_mode", "discrete") != "discrete":
         raise ValueError("estimate_model needs a discrete-action RacetrackEnv")
     start = start or getattr(base, "start", "fixed")
-    disc = Discretizer.for_env(base, velocity_spread=velocity_spread)
+    disc = Discretizer.for_env(base, velocity_spread=velocity_spread, resolution=resolution)
     S, A = disc.n_states, N_ACTIONS
     key = {"physics": _physics_settings(base), "sampler": disc.settings(), "samples": int(samples), "seed": int(seed),
            "prior_weight": float(prior_weight), "holdout_pairs": int(holdout_pairs),
            "holdout_samples": int(holdout_samples)}
     if cache_dir is None:
         return _estimate(base, disc, key, None, samples, seed, jobs, gamma, start, prior_weight, holdout_pairs,
-                         holdout_samples, progress, check_size)
+                         holdout_samples, progress, check_size, executor)
     directory = Path(model_cache.default_cache_dir() if cache_dir == "default" else cache_dir)
     path = model_cache.cache_path(directory, base.track.name, key)
     cached = _load_cached(path, key, S, A)  # a read-only cache that holds the model is enough
@@ -283,26 +242,24 @@ def estimate_model(
         if cached is not None:
             return _finish(disc, *cached, gamma, start)
         return _estimate(base, disc, key, path, samples, seed, jobs, gamma, start, prior_weight, holdout_pairs,
-                         holdout_samples, progress, check_size)
+                         holdout_samples, progress, check_size, executor)
 
 
 def _estimate(base, disc: Discretizer, key: dict, path: Path | None, samples: int, seed: int, jobs: int | None,
               gamma: float, start: str, prior_weight: float, holdout_pairs: int, holdout_samples: int,
-              progress: Progress | None, check_size: bool) -> tuple[MDP, ModelReport]:
+              progress: Progress | None, check_size: bool, executor: Executor | None) -> tuple[MDP, ModelReport]:
     if check_size:
-        require_fits(estimation_cost(base.track, samples, holdout_pairs, holdout_samples, jobs), "check_size=False")
+        require_fits(estimation_cost(disc.track, samples, holdout_pairs, holdout_samples, jobs), "check_size=False")
     t0, c0 = time.perf_counter(), time.process_time()
-    rng = np.random.default_rng(seed)
     rows = estimated_rows(disc)
     H = min(holdout_pairs, rows.size)
     total = rows.size * samples + H * holdout_samples
     tick = None if progress is None else (lambda done, _total: progress(done, total))
-    counts, pair_samples, success = sample_counts(base, disc, rows, samples, rng, jobs, tick)
+    counts, pair_samples, success = sample_counts(base, disc, rows, samples, seed, jobs, tick, executor)
     P, analytic_tv = mix_prior(disc, counts, pair_samples, prior_weight)
-    hold_rng = np.random.default_rng([seed, 1])  # an independent stream: fresh rollouts
     hold_tick = None if progress is None else (lambda done, _total: progress(rows.size * samples + done, total))
     hold_rows, holdout_tv, holdout_floor, holdout_floor_estimate = holdout_distance(
-        base, disc, P, rows, H, holdout_samples, samples, hold_rng, jobs, hold_tick)
+        base, disc, P, rows, H, holdout_samples, samples, seed, jobs, hold_tick, executor)
     report = ModelReport(
         track=base.track.name, samples=samples, seed=seed, prior_weight=float(prior_weight), settings=key,
         counts=counts, pair_samples=pair_samples, holdout_rows=hold_rows, holdout_tv=holdout_tv,
@@ -335,40 +292,55 @@ def estimated_rows(disc: Discretizer) -> np.ndarray:
     return np.flatnonzero(~finish_cell)
 
 
-def sample_counts(env, disc: Discretizer, rows: np.ndarray, samples: int, rng: np.random.Generator,
-                  jobs: int | None, progress: Progress | None) -> tuple[sp.csr_matrix, np.ndarray, dict]:
+# Streams of SeedSequence(seed, spawn_key=(stream, ...)): 0 the model's rollouts, 1 the
+# held-out ones, 2 the held-out pairs and the resampled floors.
+MODEL_STREAM, HOLDOUT_STREAM, HOLDOUT_PAIRS_STREAM = 0, 1, 2
+
+
+def sample_counts(env, disc: Discretizer, rows: np.ndarray, samples: int, seed: int, jobs: int | None,
+                  progress: Progress | None, executor: Executor | None = None,
+                  ) -> tuple[sp.csr_matrix, np.ndarray, dict]:
     """``samples`` rollouts per pair of ``rows`` from uniform in-cell starts: the outcome counts
     (S*A, 2S+1), the rollouts per pair (S*A,) and the measured acceleration success rates."""
     S, A = disc.n_states, N_ACTIONS
-    rr, starts, codes, nxt, wall, fin = _rollouts(env, disc, rows, samples, rng, jobs, progress, 0, rows.size * samples)
+    rr, codes, tallies = run_rollouts(env, disc, rows, samples, seed, MODEL_STREAM, executor, jobs, progress)
     counts = outcome_matrix(codes, rr, S * A, S)
     pair_samples = np.zeros(S * A, dtype=np.int64)
     pair_samples[rows] = samples
-    return counts, pair_samples, _success_rates(starts, rr % A, nxt, wall, fin)
+    return counts, pair_samples, success_rates(tallies)
 
 
 def mix_prior(disc: Discretizer, counts: sp.csr_matrix, pair_samples: np.ndarray,
               prior_weight: float) -> tuple[sp.csr_matrix, np.ndarray]:
     """The estimated rows ``P = (counts + w P_analytic) / (samples + w)`` (the analytic row where a
-    pair has no sample), and each row's TV distance to the analytic model (NaN where unsampled)."""
-    analytic = analytic_outcome_matrix(disc)
+    pair has no sample), and each row's TV distance to the analytic model (NaN where unsampled).
+    Finer than the paper's grid there is no analytic model: an unsampled pair (on a finish
+    cell) finishes, as the analytic convention has it, and the distances are NaN."""
     scale = 1.0 / np.maximum(pair_samples + prior_weight, 1e-300)  # rows with no sample are replaced below
+    if disc.resolution == 1:
+        analytic = analytic_outcome_matrix(disc)
+    else:
+        SA, S = counts.shape[0], disc.n_states
+        analytic = sp.csr_matrix((np.ones(SA), (np.arange(SA), np.full(SA, 2 * S))), shape=counts.shape)
     mixed = sp.diags(np.where(pair_samples > 0, scale, 0.0)) @ (counts + prior_weight * analytic)
     P = (mixed + sp.diags((pair_samples == 0).astype(float)) @ analytic).tocsr()
     P.eliminate_zeros()
+    if disc.resolution != 1:
+        return P, np.full(P.shape[0], np.nan)
     return P, np.where(pair_samples > 0, row_tv(P, analytic), np.nan)
 
 
 def holdout_distance(env, disc: Discretizer, P: sp.csr_matrix, rows: np.ndarray, n_pairs: int, n: int, samples: int,
-                     rng: np.random.Generator, jobs: int | None, progress: Progress | None):
+                     seed: int, jobs: int | None, progress: Progress | None, executor: Executor | None = None):
     """``n_pairs`` random pairs of ``rows`` rolled out ``n`` times afresh: the pairs, their held-out
     TV distance to ``P``, and the two sampling floors (an exact model; a perfect ``samples``-rollout
     estimate)."""
     if not n_pairs:
         empty = np.empty(0)
         return np.empty(0, dtype=np.int64), empty, empty, empty
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(HOLDOUT_PAIRS_STREAM,)))
     hold_rows = np.sort(rng.choice(rows, size=n_pairs, replace=False))
-    hr, _, hcodes, *_ = _rollouts(env, disc, hold_rows, n, rng, jobs, progress, 0, n_pairs * n)
+    hr, hcodes, _ = run_rollouts(env, disc, hold_rows, n, seed, HOLDOUT_STREAM, executor, jobs, progress)
     fresh = outcome_matrix(hcodes, np.searchsorted(hold_rows, hr), n_pairs, disc.n_states) / n
     return (hold_rows, row_tv(P[hold_rows], fresh), _sampling_floor(P, hold_rows, n, rng),
             _sampling_floor(P, hold_rows, n, rng, n_estimate=samples))
