@@ -22,11 +22,22 @@ import traceback
 from experiments import commands
 
 
+def version() -> str:
+    """The installed package's version (the source tree's pyproject when not installed)."""
+    from importlib.metadata import PackageNotFoundError, version as installed
+
+    try:
+        return installed("apprentice")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="apprentice",
         description="Apprenticeship learning with few examples: learners, paper reproductions, MuJoCo racetrack.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     parser.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     reproduce = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
@@ -49,12 +60,15 @@ def _on_sigterm(signum, frame) -> None:
 
 
 def _expected_errors() -> tuple[type[BaseException], ...]:
-    """Bad input, the file system, memory, and the learners' solver failure (if loaded: the
-    CLI does not import the learners just to name their error)."""
+    """Bad input, the file system, memory, the learners' solver failure and a missing
+    executor backend (if loaded: the CLI does not import them just to name their errors)."""
     errors: list[type[BaseException]] = [ValueError, OSError, MemoryError]
     learning_errors = sys.modules.get("learning.errors")
     if learning_errors is not None:
         errors.append(learning_errors.SolverError)
+    executor = sys.modules.get("sim.executor")  # --backend ray without the ray extra
+    if executor is not None:
+        errors.append(executor.BackendUnavailable)
     return tuple(errors)
 
 

@@ -2,7 +2,7 @@
 ``apprentice reproduce table2`` (Table 2 and Table 4's times) and ``apprentice bound`` (Theorem 1).
 
 Every (size, regions, reward draw) is an independent run; ``--jobs N`` runs N at a time
-in separate processes. Table 1's finished runs are appended to results/table1.csv as they
+in separate processes (``--backend ray`` on a Ray cluster instead). Table 1's finished runs are appended to results/table1.csv as they
 complete and the tables rewritten, so an interrupted reproduction keeps its runs and
 ``--resume`` skips them.
 """
@@ -10,9 +10,9 @@ complete and the tables rewritten, so an interrupted reproduction keeps its runs
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable
 
@@ -20,10 +20,13 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from experiments.commands.backend import add_backend_arguments, executor_from
 from experiments.gridworld import table2
 from experiments.gridworld.records import RunSpec
 from experiments.gridworld.table1_report import read_records, write_reports
 from experiments.gridworld.table1_run import run as run_table1
+from sim.executor import Executor
+from experiments.output import output_dir
 from experiments.preflight import check_output_dir
 
 # (size, regions) rows of Table 1 and the demonstration length by size (section 7.1).
@@ -44,6 +47,7 @@ def register_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report-only", action="store_true", help="rewrite the tables from table1.csv, run nothing")
     p.add_argument("--note", action="append", default=[], help="a provenance note for the run notes of both tables (repeatable)")
     p.add_argument("--output-dir", type=Path, default=None, help="default results/ (quick: runs/table1-quick/, not committed)")
+    add_backend_arguments(p)
     p.set_defaults(func=reproduce_table1)
 
     p = sub.add_parser("table2", help="Table 2 (and Table 4's times): bootstrapped MMP/LPAL on the gridworlds")
@@ -52,6 +56,7 @@ def register_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=1, help="runs in parallel processes (default 1)")
     p.add_argument("--output-dir", type=Path, default=None,
                    help="default results/ (quick: runs/table2-quick/, not committed)")
+    add_backend_arguments(p)
     p.set_defaults(func=reproduce_table2)
 
 
@@ -59,10 +64,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bound", help="Theorem 1: Monte Carlo feature-count error bound for a domain")
     p.add_argument("--domain", default="gridworld:16:16",
                    help="gridworld:SIZE:REGIONS or racetrack:NAME (default gridworld:16:16)")
-    p.add_argument("--trajectories", type=int, default=10, help="M, the number of demonstrations")
-    p.add_argument("--horizon", type=int, default=50, help="H, their length")
+    p.add_argument("--trajectories", type=int, default=10, help="M, the number of demonstrations (default 10)")
+    p.add_argument("--horizon", type=int, default=None,
+                   help="H, their length (default: the shortest H whose cut-off tail gamma^H f+/(1-gamma) is at most "
+                        "half of epsilon, so that the bound says something)")
     p.add_argument("--epsilon", type=float, default=None, help="error (default: 10%% of the feature range / (1-gamma))")
-    p.add_argument("--delta", type=float, default=0.05, help="1 - confidence for the inverse")
+    p.add_argument("--delta", type=float, default=0.05, help="1 - confidence for the inverse (default 0.05)")
     p.add_argument("--force-size", action="store_true",
                    help="build the domain even when its estimated memory exceeds the free memory")
     p.set_defaults(func=print_bound)
@@ -85,12 +92,14 @@ def _specs(args) -> list[RunSpec]:
     return sorted(specs, key=lambda s: (s.seed, -s.size, -s.regions))
 
 
-def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], jobs: int, name: str,
+def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], executor: Executor | int, name: str,
               finished: Callable[[RunSpec, list[dict]], None]) -> None:
-    """Every run of ``specs`` in ``jobs`` processes, ``finished(spec, records)`` as each
-    completes, under one progress bar."""
-    if jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {jobs}")
+    """Every run of ``specs`` on ``executor`` (or that many local processes),
+    ``finished(spec, records)`` in this process as each completes, under one progress bar."""
+    if not isinstance(executor, Executor):
+        if executor < 1:
+            raise ValueError(f"--jobs must be >= 1, got {executor}")
+        executor = Executor("local", executor)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
     with Progress(*columns, transient=False) as progress:
@@ -100,16 +109,10 @@ def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], jobs: 
             finished(spec, result)
             progress.update(task, advance=1, description=f"{name} {spec.size}x{spec.size}/{spec.regions} seed {spec.seed}")
 
-        if jobs == 1:
-            for spec in specs:
-                done(spec, run(spec))
-        else:
+        if executor.parallel:
             # One BLAS/HiGHS thread per process: the parallelism is across runs.
             os.environ.setdefault("OMP_NUM_THREADS", "1")
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
-                futures = {pool.submit(run, spec): spec for spec in specs}
-                for future in as_completed(futures):
-                    done(futures[future], future.result())
+        executor.map(run, specs, lambda i, result: done(specs[i], result))
 
 
 def _command(target: str) -> str:
@@ -119,8 +122,7 @@ def _command(target: str) -> str:
 def reproduce_table1(args) -> int:
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
-    out_dir = check_output_dir(args.output_dir or Path("runs/table1-quick" if args.quick else "results"),
-                               "--output-dir")
+    out_dir = check_output_dir(output_dir(args.output_dir, quick=args.quick, name="table1"), "--output-dir")
     command = _command("table1")
     records = read_records(out_dir / "table1.csv") if args.resume or args.report_only else []
     if args.report_only and not records:
@@ -132,7 +134,7 @@ def reproduce_table1(args) -> int:
         records.extend(result)
         write_reports(records, out_dir, command, args.jobs, args.note)
 
-    run_specs(specs, run_table1, args.jobs, "table1", finished)
+    run_specs(specs, run_table1, executor_from(args, args.jobs), "table1", finished)
     if records:
         paths = write_reports(records, out_dir, command, args.jobs, args.note)
         print("wrote " + ", ".join(str(p) for p in paths))
@@ -149,10 +151,9 @@ def reproduce_table2(args) -> int:
     horizon = 20 if args.quick else 50
     trials = 200 if args.quick else 1000
     specs = [RunSpec(s, r, horizon, seed, trials) for s, r in rows for seed in range(seeds)]
-    out_dir = check_output_dir(args.output_dir or Path("runs/table2-quick" if args.quick else "results"),
-                               "--output-dir")
+    out_dir = check_output_dir(output_dir(args.output_dir, quick=args.quick, name="table2"), "--output-dir")
     records: list[dict] = []
-    run_specs(specs, table2.run, args.jobs, "table2", lambda spec, result: records.extend(result))
+    run_specs(specs, table2.run, executor_from(args, args.jobs), "table2", lambda spec, result: records.extend(result))
     paths = table2.write_reports(records, out_dir, _command("table2"))
     _print_summary(records)
     print("wrote " + ", ".join(str(p) for p in paths))
@@ -196,27 +197,57 @@ def _domain(spec: str, force_size: bool = False):
     raise ValueError(f"unknown domain {spec!r} (gridworld:SIZE:REGIONS or racetrack:NAME)")
 
 
+def horizon_for_tail(epsilon: float, f_max: float, gamma: float, share: float = 0.5) -> int:
+    """The shortest H with gamma^H f_max / (1 - gamma) <= share * epsilon (Theorem 1's tail)."""
+    if f_max <= 0 or gamma == 0.0:
+        return 1
+    return max(1, math.ceil(math.log(share * epsilon * (1.0 - gamma) / f_max) / math.log(gamma)))
+
+
 def print_bound(args) -> int:
     from learning import hoeffding_bound, trajectories_needed
 
+    if args.trajectories < 1:
+        raise ValueError(f"--trajectories must be >= 1, got {args.trajectories}")
+    if args.horizon is not None and args.horizon < 1:
+        raise ValueError(f"--horizon must be >= 1, got {args.horizon}")
+    if args.epsilon is not None and args.epsilon <= 0:
+        raise ValueError(f"--epsilon must be > 0, got {args.epsilon}")
+    if not 0.0 < args.delta < 1.0:
+        raise ValueError(f"--delta must be in (0, 1), got {args.delta}")
     domain = _domain(args.domain, args.force_size)
     mdp = domain.mdp
     F = mdp.F.tocsc()  # per-feature ranges without a dense (S, k) copy
+    lows, highs = F.min(axis=0).toarray().ravel(), F.max(axis=0).toarray().ravel()
+    epsilons = [args.epsilon if args.epsilon is not None else 0.1 * max(hi - lo, 1e-12) / (1 - mdp.gamma)
+                for lo, hi in zip(lows, highs)]
+    if args.horizon is None:
+        args.horizon = max(horizon_for_tail(e, float(hi), mdp.gamma) for e, hi in zip(epsilons, highs))
+        print(f"H = {args.horizon}: the shortest horizon whose tail is at most half of epsilon (set --horizon to change)")
     table = Table(title=f"Theorem 1 on {args.domain}: M={args.trajectories}, H={args.horizon}, gamma={mdp.gamma}")
     for col in ("feature", "f-", "f+", "epsilon", "Pr(error >= eps) <=", f"M for 1-delta={1 - args.delta:g}",
                 "tail gamma^H f+/(1-gamma)"):
         table.add_column(col, justify="right")
     k = mdp.n_features
     shown = range(k) if k <= 12 else list(range(6)) + list(range(k - 3, k))
+    uninformative = []
     for i in shown:
-        lo, hi = float(F[:, [i]].min()), float(F[:, [i]].max())
-        eps = args.epsilon if args.epsilon is not None else 0.1 * max(hi - lo, 1e-12) / (1 - mdp.gamma)
+        lo, hi = float(lows[i]), float(highs[i])
+        eps = epsilons[i]
         p = hoeffding_bound(args.trajectories, args.horizon, eps, gamma=mdp.gamma, f_min=lo, f_max=hi)
         m = trajectories_needed(args.horizon, eps, args.delta, gamma=mdp.gamma, f_min=lo, f_max=hi)
         tail = mdp.gamma**args.horizon * hi / (1 - mdp.gamma)
         table.add_row(str(i), f"{lo:g}", f"{hi:g}", f"{eps:.4g}", f"{p:.4g}",
                       "none (eps <= tail)" if m == float("inf") else str(m), f"{tail:.4g}")
     Console().print(table)
+    for i in range(k):
+        if trajectories_needed(args.horizon, epsilons[i], args.delta, gamma=mdp.gamma, f_min=float(lows[i]),
+                               f_max=float(highs[i])) == float("inf"):
+            uninformative.append((i, epsilons[i], float(highs[i])))
+    if uninformative:
+        need = max(horizon_for_tail(e, hi, mdp.gamma) for _, e, hi in uninformative)
+        print(f"{len(uninformative)} feature(s) get no bound: at H={args.horizon} the cut-off tail exceeds epsilon, so no "
+              f"number of trajectories suffices. Use --horizon {need} or more, or a larger --epsilon.")
     if k > len(list(shown)):
         print(f"({k - len(list(shown))} more features with the same range not shown)")
     return 0

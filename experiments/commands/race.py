@@ -9,13 +9,15 @@ import argparse
 import sys
 from pathlib import Path
 
+from experiments.commands.backend import add_backend_arguments, executor_from
 from experiments.argtypes import nonnegative_int, positive_int
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "race", help="estimate the discrete model from MuJoCo, learn from demonstrations, race the table policy")
-    p.add_argument("--track", default="racetrack-1", help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file")
+    p.add_argument("--track", default="racetrack-1",
+                   help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file (default racetrack-1)")
     p.add_argument("--demos", type=nonnegative_int, default=1, help="expert demonstrations recorded in MuJoCo (default 1)")
     p.add_argument("--demonstrations", type=Path, metavar="FILE",
                    help="use recorded demonstrations (.npz of `apprentice drive --demonstrations`) instead")
@@ -41,10 +43,14 @@ def register(subparsers) -> None:
                    help="demonstrated actions: the model's best explanation of each step (inferred), the command "
                         "(command), or inferred for continuous commands and the command otherwise (auto, default)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
+    p.add_argument("--resolution", type=int, default=1,
+                   help="discrete cells per map cell and axis (default 1, the paper's grid; 2 is four times the states)")
+    add_backend_arguments(p)
     p.add_argument("--force-size", action="store_true",
                    help="estimate the model even when its estimated memory exceeds the free memory")
     p.add_argument("--rerun", type=Path, metavar="PATH",
-                   help="the Rerun recording (default runs/race.rrd; results.json is written beside it)")
+                   help="the Rerun recording (default runs/race.rrd); the results go beside it, named after it "
+                        "(runs/race.results.json)")
     p.set_defaults(func=_race)
 
 
@@ -61,7 +67,9 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: min(2, cores))")
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output directory (default results/)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default results/; with --quick runs/mujoco-quick/, not committed)")
+    add_backend_arguments(p)
     p.set_defaults(func=_reproduce)
 
 
@@ -88,6 +96,8 @@ def _race(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
+        resolution=args.resolution,
+        executor=executor_from(args, args.jobs) if args.backend == "ray" else None,
         model=args.model, actions=args.actions, force_size=args.force_size,
     )
     results = run_race(cfg, console=console, command=_command_line())

@@ -18,13 +18,12 @@ import io
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from experiments import registry
-from experiments.output import csv_text
+from experiments.output import csv_text, output_dir
 
 METHODS = registry.MUJOCO_FIG7
 # results keys of the methods this module's claims name
@@ -39,12 +38,17 @@ LABELS = {"reward_per_step": "reward per step", "steps_to_finish": "steps to the
 QUICK = dict(seeds=1, max_trajectories=2, episodes=10)
 FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 MAX_STEPS = 200
+# What each metric can possibly be: the bands are clipped to it.
+RANGES = {"reward_per_step": (0.0, 200.0), "steps_to_finish": (0.0, float(MAX_STEPS)),
+          "wall_contacts_per_step": (0.0, 1.0), "finish_rate": (0.0, 1.0)}
+BAND = "band: mean ± 1 sd over seeds, clipped to the possible range"
 
 _STATE: dict = {}
 
 
-def _setup(track: str, samples: int):
-    """The env, discretiser, estimated model and expert of a process (built once per process)."""
+def _setup(track: str, samples: int, executor=None):
+    """The env, discretiser, estimated model and expert of a process (built once per process;
+    the model's rollouts on ``executor``, by default in this process)."""
     key = (track, samples)
     if key not in _STATE:
         import abstraction
@@ -53,7 +57,7 @@ def _setup(track: str, samples: int):
         from learning.domains.racetrack import TRUE_WEIGHTS
 
         env = sim.RacetrackEnv(track, max_steps=MAX_STEPS)
-        mdp, report = abstraction.estimate_model(env, samples=samples, seed=0)
+        mdp, report = abstraction.estimate_model(env, samples=samples, seed=0, executor=executor)
         expert = learning.plan(mdp, TRUE_WEIGHTS)
         _STATE[key] = (env, abstraction.Discretizer.for_env(env), mdp, report, expert)
     return _STATE[key]
@@ -139,7 +143,15 @@ def summarise(rows: list[dict]) -> dict:
                 (*METRICS, "learn_cpu_seconds")} | {"seeds": len(v)} for k, v in out.items()}
 
 
+def band(mean: np.ndarray, std: np.ndarray, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """Mean -/+ one standard deviation, clipped to what ``metric`` can possibly be."""
+    lo, hi = RANGES[metric]
+    return np.clip(mean - std, lo, hi), np.clip(mean + std, lo, hi)
+
+
 def plot(rows: list[dict], track: str) -> bytes:
+    """One panel per metric: the mean over seeds per number of demonstrations, a band of one
+    standard deviation (clipped to what the metric can be) and the expert's level."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -156,14 +168,18 @@ def plot(rows: list[dict], track: str) -> bytes:
                 continue
             mean = np.array([summary[(key, n)][metric][0] for n in ns])
             std = np.array([summary[(key, n)][metric][1] for n in ns])
-            ax.plot(ns, mean, marker="o", label=label)
-            ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
+            line, = ax.plot(ns, mean, marker="o", label=label)
+            ax.fill_between(ns, *band(mean, std, metric), alpha=0.15, color=line.get_color())
         ax.axhline(expert[metric], color="k", ls="--", lw=1, label="expert")
         ax.set_xlabel("number of demonstrations")
+        ax.set_ylabel(LABELS[metric])
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_title(f"{track} (MuJoCo): {LABELS[metric]}")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    from matplotlib.patches import Patch
+
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles + [Patch(color="grey", alpha=0.3)], labels + [BAND], fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
@@ -291,18 +307,22 @@ def reproduce(args: argparse.Namespace) -> int:
 
     given = {k: getattr(args, k) for k in FULL}  # explicit flags beat --quick
     seeds, n_max, episodes = (preset(given[k], args.quick, QUICK[k], FULL[k]) for k in FULL)
-    check_output_dir(args.out, "--out")
     if seeds < 1 or n_max < 1 or episodes < 1:
         raise ValueError("--seeds, --max-trajectories and --episodes must be >= 1")
+    args.out = check_output_dir(output_dir(args.out, quick=args.quick, name="mujoco"), "--out")
     keys = tuple(e.key for e in METHODS)
     if args.methods:
         unknown = set(args.methods) - set(keys)
         if unknown:
             raise ValueError(f"unknown Fig. 7 method(s) {sorted(unknown)}; choose from {list(keys)}")
         keys = tuple(args.methods)
+    from experiments.commands.backend import backend_flags, executor_from
+
     jobs = args.jobs or min(2, os.cpu_count() or 1)
+    executor = executor_from(args, args.jobs if args.backend == "ray" else jobs)
     t0 = time.perf_counter()
-    _, _, _, model_report, _ = _setup(args.track, args.samples)  # estimate (or load) once, before the workers
+    # Estimate (or load) once, before the workers: they load it from the shared cache.
+    _, _, _, model_report, _ = _setup(args.track, args.samples, executor if executor.parallel else None)
     groups = [(args.track, args.samples, s, n, n_max, episodes, keys) for s in range(seeds) for n in range(1, n_max + 1)]
     rows: list[dict] = []
 
@@ -310,15 +330,14 @@ def reproduce(args: argparse.Namespace) -> int:
         print(f"\rmujoco: {i}/{len(groups)} (seed, n) groups, {time.perf_counter() - t0:.0f} s", end="",
               file=sys.stderr, flush=True)
 
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for i, out in enumerate(pool.map(_group, groups), start=1):
-                rows.extend(out)
-                progress(i)
-    else:
-        for i, g in enumerate(groups, start=1):
-            rows.extend(_group(g))
-            progress(i)
+    finished = [0]
+
+    def done(i: int, out: list[dict]) -> None:
+        finished[0] += 1
+        progress(finished[0])
+
+    for out in executor.map(_group, groups, done):  # rows in group order, whatever finished first
+        rows.extend(out)
     print(file=sys.stderr)
     rows.append(_expert_row(args.track, args.samples, max(episodes, 20)))
     command = "apprentice reproduce mujoco" + (" --quick" if args.quick else "")
@@ -330,10 +349,11 @@ def reproduce(args: argparse.Namespace) -> int:
         command += f" --track {args.track}"
     if args.methods:
         command += " --methods " + " ".join(keys)
+    command += backend_flags(args)
     line = stamp(command)
     setup = (f"Setup: {args.track}; {seeds} seed(s); n = 1..{n_max} demonstrations of {DEMO_LENGTH.get(args.track, 20)} "
              f"steps; {episodes} MuJoCo episodes per learned policy; model {args.samples} rollouts per pair; "
-             f"wall time {time.perf_counter() - t0:.0f} s with {jobs} process(es).")
+             f"wall time {time.perf_counter() - t0:.0f} s on {executor.describe()}.")
     out = args.out
     atomic_write_text(out / "mujoco.csv", to_csv(rows, line))
     atomic_write_bytes(out / "mujoco.png", plot(rows, args.track))
