@@ -3,7 +3,7 @@
 Runs ``apprentice race --track racetrack-1 --method soft-local-homomorphism --episodes 2
 --no-compare --jobs 1`` as a subprocess with the model cache of ``$APPRENTICE_CACHE_DIR``
 (or runs/cache: the first run estimates the model, which is not part of the learn stage)
-and reads the learn stage's wall-clock and CPU seconds from ``results.json``.
+and reads the learn stage's wall-clock and CPU seconds from its results file.
 
 Other jobs share the 2 cores, so wall-clock times are upper bounds; the load average is printed.
 """
@@ -17,19 +17,22 @@ import tempfile
 import time
 from pathlib import Path
 
+from experiments import registry
+
 TITLE = "Soft local homomorphism on the estimated racetrack-1 model (issue 13)"
 TARGET_LEARN = 10.0  # seconds, the learn stage of apprentice race --method soft-local-homomorphism
-ARGS = ["race", "--track", "racetrack-1", "--method", "soft-local-homomorphism", "--episodes", "2",
+ARGS = ["race", "--track", "racetrack-1", "--method", registry.SOFT_LOCAL_HOMOMORPHISM.name, "--episodes", "2",
         "--no-compare", "--jobs", "1"]
 
 
 def _race_learn_stage() -> dict:
     from experiments.bench.bench_abstraction import _run
+    from experiments.mujoco.job import results_path_for
 
     with tempfile.TemporaryDirectory() as tmp:
         rrd = Path(tmp) / "race.rrd"
         _run(ARGS + ["--rerun", str(rrd)], dict(os.environ))
-        results = json.loads(rrd.with_name("results.json").read_text())
+        results = json.loads(results_path_for(rrd).read_text())
     return results["stages"]["learn"]
 
 
