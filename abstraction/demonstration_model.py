@@ -140,7 +140,8 @@ def demonstration_model(
         raise ValueError(f"actions must be one of {ACTION_RULES}, got {actions!r}")
     t0 = time.perf_counter()
     base = getattr(env, "unwrapped", env)
-    disc = Discretizer.for_env(base)
+    resolution = int(report.settings["sampler"].get("resolution", 1))  # the uniform estimate's grid
+    disc = Discretizer.for_env(base, resolution=resolution)
     steps = demonstrated_steps(trajectories, disc)
     S, SA = disc.n_states, disc.n_states * N_ACTIONS
     key = {"uniform": report.settings, "demonstrations": _digest(steps), "rollouts": int(rollouts),
@@ -159,7 +160,7 @@ def demonstration_model(
     visited_states = np.unique(steps.states)
     rows = (visited_states[:, None] * N_ACTIONS + np.arange(N_ACTIONS)).ravel()
     if rollouts:
-        rr, codes = visited_rollouts(base, steps, rows, rollouts, np.random.default_rng([seed, 3]), jobs)
+        rr, codes = visited_rollouts(base, steps, rows, rollouts, np.random.default_rng([seed, 3]), jobs, resolution)
         visited = outcome_matrix(codes, rr, SA, S)
     else:
         visited = sp.csr_matrix((SA, 2 * S + 1))
