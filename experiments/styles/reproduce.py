@@ -315,6 +315,10 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
             ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'})", fontsize=10)
             ax.set_xlabel("demonstrations n")
             ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+            shown = sorted({k[3] for k in keys})
+            if len(shown) == 1:  # one n: a tick at it, not a fractional axis around it
+                ax.set_xticks(shown)
+                ax.set_xlim(shown[0] - 1, shown[0] + 1)
             if j == 0:
                 ax.set_ylabel("style return / demonstrator's")
             ax.grid(alpha=0.3)
