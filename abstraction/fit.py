@@ -181,11 +181,18 @@ def demonstration_fit(P: sp.csr_matrix, steps: DemonstratedSteps, actions: np.nd
 
 
 def visited_rollouts(env, steps: DemonstratedSteps, rows: np.ndarray, n: int, rng: np.random.Generator,
-                     jobs: int | None) -> tuple[np.ndarray, np.ndarray]:
+                     jobs: int | None, resolution: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``n`` one-period rollouts of each pair in ``rows`` (S*A indices), each started from a
     continuous state the demonstrations visited in the pair's state (drawn uniformly among
-    the visits). Returns the rollouts' pair rows and outcome codes."""
+    the visits). Returns the rollouts' pair rows and outcome codes. ``resolution``: that of
+    the discretiser the steps were taken with (default: the one whose state count they have)."""
     disc = Discretizer.for_env(env)
+    if resolution is None:
+        resolution = int(round(np.sqrt(steps.n_states / disc.n_states)))
+    if resolution != 1:
+        disc = Discretizer.for_env(env, resolution=resolution)
+    if disc.n_states != steps.n_states:
+        raise ValueError(f"visited_rollouts: the steps have {steps.n_states} states, the discretiser {disc.n_states}")
     order = np.argsort(steps.states, kind="stable")
     sorted_states = steps.states[order]
     s = rows // N_ACTIONS

@@ -110,7 +110,7 @@ def test_corrupt_cache_moved_aside_and_recomputed(tmp_path, tiny_env, caplog):
 def test_cache_dir_that_is_a_file_fails_before_the_estimate(tmp_path, tiny_env, monkeypatch):
     target = tmp_path / "not-a-dir"
     target.write_text("x")
-    monkeypatch.setattr("abstraction.estimate._rollouts", lambda *a, **k: pytest.fail("estimated anyway"))
+    monkeypatch.setattr("abstraction.estimate.run_rollouts", lambda *a, **k: pytest.fail("estimated anyway"))
     with pytest.raises(ValueError, match="not-a-dir is not a directory"):
         abstraction.estimate_model(tiny_env, cache_dir=target, **SMALL)
     with pytest.raises(ValueError, match="--cache-dir"):

@@ -1,9 +1,13 @@
-"""``apprentice drive``: the centerline driver in the MuJoCo racetrack, recorded with Rerun.
+"""``apprentice drive``: a driver in the MuJoCo racetrack, recorded with Rerun.
 
-``--controller centerline`` gives discrete commands (the five actions of the discrete
-model); ``centerline-continuous`` drives the same path with continuous target velocities
-(``action_mode="continuous"``), the kind of demonstration a logged human or robot driver
-gives. ``--demonstrations FILE`` saves either for ``apprentice race --demonstrations FILE``.
+``--controller centerline`` (default) is the map-only centerline driver with discrete
+commands (the five actions of the discrete model); ``centerline-continuous`` drives the
+same path with continuous target velocities (``action_mode="continuous"``), the kind of
+demonstration a logged human or robot driver gives; ``style:NAME`` is a driving style's
+demonstrator: the optimal policy of the estimated model under the style's weights on the
+rich basis, driven with continuous commands by ``sim.controllers.PlanTracker`` (the model
+is estimated with ``--samples`` rollouts per pair, or loaded from the cache).
+``--demonstrations FILE`` saves any of them for ``apprentice race --demonstrations FILE``.
 """
 
 from __future__ import annotations
@@ -19,13 +23,25 @@ from experiments.argtypes import nonnegative_int, positive_int
 CONTROLLERS = ("centerline", "centerline-continuous")
 
 
+def _controller(text: str) -> str:
+    """``--controller``: one of CONTROLLERS or ``style:NAME``."""
+    if text in CONTROLLERS or (text.startswith("style:") and len(text) > len("style:")):
+        return text
+    raise argparse.ArgumentTypeError(f"must be {', '.join(CONTROLLERS)} or style:NAME, got {text!r}")
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("drive", help="drive the centerline driver in the MuJoCo racetrack (Rerun recording)")
     p.add_argument("--track", default="racetrack-1",
                    help="a shipped track (racetrack-1, racetrack-2, tiny) or a map file (default racetrack-1)")
-    p.add_argument("--controller", choices=CONTROLLERS, default="centerline",
-                   help="centerline: discrete actions; centerline-continuous: continuous target velocities "
-                        "(default centerline)")
+    p.add_argument("--controller", type=_controller, default="centerline", metavar="NAME",
+                   help="centerline: discrete actions; centerline-continuous: continuous target velocities; "
+                        "style:NAME: a driving style's demonstrator with continuous commands (cautious, racer, "
+                        "keep-right, or style:FILE.json) (default centerline)")
+    p.add_argument("--samples", type=positive_int, default=20,
+                   help="with style:NAME, rollouts per (state, action) of the estimated model (default 20)")
+    p.add_argument("--cache-dir", type=Path, default=None,
+                   help="with style:NAME, the model cache (default $APPRENTICE_CACHE_DIR or runs/cache)")
     p.add_argument("--episodes", type=positive_int, default=20, help="seeded episodes (default 20)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="episode i is seeded seed + i (default 0)")
     p.add_argument("--speed-limit", type=float, default=1.0, help="cells per decision period, at most 2 (default 1)")
@@ -48,7 +64,6 @@ def _drive(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     import sim
-    from sim.controllers import CenterlineDriver
     from sim.driving import drive, save_demonstrations
     from sim.recording import Recorder
 
@@ -63,23 +78,20 @@ def _drive(args: argparse.Namespace) -> int:
             check_output_file(getattr(args, flag), f"--{flag}")
     # Not a terminal (a pipe, a log file): do not wrap the table at 80 columns.
     console = Console(width=None if sys.stdout.isatty() else 120)
-    continuous = args.controller == "centerline-continuous"
-    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start,
-                           action_mode="continuous" if continuous else "discrete")
-    driver = CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous)
+    env, driver, meta, title = _driver(args)
+    label = args.controller.replace(":", "-")
     if args.mjcf:
         env.world.save_xml(args.mjcf)
         console.print(f"wrote {args.mjcf} (open with `python -m mujoco.viewer --mjcf={args.mjcf}`)")
     t0 = time.perf_counter()
     if args.rerun:
         with Recorder(args.rerun, env.world) as rec:
-            trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, recorder=rec, label=args.controller)
+            trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, recorder=rec, label=label)
     else:
-        trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, label=args.controller)
+        trajs = drive(env, driver, episodes=args.episodes, seed=args.seed, label=label)
     elapsed = time.perf_counter() - t0
 
-    kind = "continuous commands" if continuous else "discrete commands"
-    table = Table(title=f"Centerline driver ({kind}) on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
+    table = Table(title=f"{title} on {env.track.name} (MuJoCo, {args.episodes} seeded episodes)")
     for col in ("episode", "seed", "steps", "finished", "return", "reward/step", "wall contacts/step"):
         table.add_column(col, justify="right")
     for t in trajs:
@@ -103,8 +115,7 @@ def _drive(args: argparse.Namespace) -> int:
         console.print(f"wrote {args.rerun} (open with `rerun {args.rerun}`)")
     if args.demonstrations:
         save_demonstrations(args.demonstrations, trajs, metadata={
-            **env.world.settings(), "controller": "CenterlineDriver", "controller_option": args.controller,
-            "action_mode": "continuous" if continuous else "discrete", "speed_limit": args.speed_limit,
+            **env.world.settings(), **meta, "controller_option": args.controller,
             "episodes": args.episodes, "seed": args.seed,
         })
         console.print(f"wrote {args.demonstrations}")
@@ -113,10 +124,29 @@ def _drive(args: argparse.Namespace) -> int:
 
         video_env = sim.RacetrackEnv(env.world.track, world=env.world, max_steps=args.max_steps, start=args.start,
                                      action_mode=env.action_mode, render_mode="rgb_array", camera=args.camera)
-        clip = record_episode(video_env, CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous),
-                              args.video, seed=args.seed)
+        clip = record_episode(video_env, driver, args.video, seed=args.seed)
         video_env.close()
         console.print(f"wrote {clip['path']} (episode 0, {clip['steps']} steps, {clip['frames']} frames at "
                       f"{clip['fps']:g} fps)")
     env.close()
     return 0
+
+
+def _driver(args: argparse.Namespace):
+    """``(env, controller, metadata, table title)`` of ``--controller``."""
+    import sim
+    from sim.controllers import CenterlineDriver
+
+    continuous = args.controller == "centerline-continuous"
+    env = sim.RacetrackEnv(args.track, max_steps=args.max_steps, start=args.start,
+                           action_mode="continuous" if continuous else "discrete")
+    if args.controller.startswith("style:"):
+        from experiments.styles.demonstrator import style_controller
+
+        env, driver, meta = style_controller(env, args.controller[len("style:"):], samples=args.samples,
+                                              cache_dir=args.cache_dir or "default")
+        return env, driver, meta, meta["controller"]
+    driver = CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous)
+    meta = {"controller": "CenterlineDriver", "action_mode": "continuous" if continuous else "discrete",
+            "speed_limit": args.speed_limit}
+    return env, driver, meta, f"Centerline driver ({'continuous' if continuous else 'discrete'} commands)"

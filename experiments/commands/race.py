@@ -9,6 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from experiments.commands.backend import add_backend_arguments, executor_from
 from experiments.argtypes import nonnegative_int, positive_int
 
 
@@ -41,7 +42,16 @@ def register(subparsers) -> None:
     p.add_argument("--actions", choices=("auto", "inferred", "command"), default="auto",
                    help="demonstrated actions: the model's best explanation of each step (inferred), the command "
                         "(command), or inferred for continuous commands and the command otherwise (auto, default)")
+    p.add_argument("--style", metavar="NAME",
+                   help="learn a driving style instead of the paper's expert: a shipped style "
+                        "(cautious, racer, keep-right) or a style .json file; see docs/race.md")
+    p.add_argument("--demonstrator", choices=("tracker", "table"), default="tracker",
+                   help="with --style: drive the style's plan with continuous commands (tracker, default) "
+                        "or as the discrete table (table)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
+    p.add_argument("--resolution", type=int, default=1,
+                   help="discrete cells per map cell and axis (default 1, the paper's grid; 2 is four times the states)")
+    add_backend_arguments(p)
     p.add_argument("--force-size", action="store_true",
                    help="estimate the model even when its estimated memory exceeds the free memory")
     p.add_argument("--rerun", type=Path, metavar="PATH",
@@ -65,6 +75,7 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/; with --quick runs/mujoco-quick/, not committed)")
+    add_backend_arguments(p)
     p.set_defaults(func=_reproduce)
 
 
@@ -91,8 +102,18 @@ def _race(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, samples=args.samples, model_seed=args.model_seed,
         max_steps=args.max_steps, start=args.start, jobs=args.jobs, cache_dir=args.cache_dir, no_cache=args.no_cache,
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
+        resolution=args.resolution,
+        executor=executor_from(args, args.jobs) if args.backend == "ray" else None,
         model=args.model, actions=args.actions, force_size=args.force_size,
     )
+    if args.style:
+        from experiments.mujoco.style_race import run_style_race, style_summary_table
+
+        results = run_style_race(cfg, args.style, demonstrator=args.demonstrator, console=console,
+                                 command=_command_line())
+        console.print(style_summary_table(results))
+        console.print(f"wrote {results['rrd']} (open with `rerun {results['rrd']}`) and {results['results_path']}")
+        return 0
     results = run_race(cfg, console=console, command=_command_line())
     console.print(summary_table(results))
     console.print(fit_caption(results))

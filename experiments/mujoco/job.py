@@ -71,6 +71,8 @@ class RaceConfig:
     model: str = "demonstrations"  # the learners' model: "demonstrations" (demonstration-aware) or "uniform"
     actions: str = "auto"  # demonstrated actions: "auto", "inferred" or "command" (see demonstration_fit)
     compare: bool = True  # also race Monte Carlo MMP
+    resolution: int = 1  # discrete cells per map cell and axis (abstraction.Discretizer)
+    executor: Any = None  # sim.executor.Executor of the model's rollouts (None: in this process, jobs threads)
     force_size: bool = False  # skip the memory guard before the estimate
 
     def validate(self) -> None:
@@ -92,6 +94,8 @@ class RaceConfig:
             raise ValueError(f"--holdout-pairs must be >= 0, got {self.holdout_pairs}")
         if self.demonstrations is not None:
             check_input_file(self.demonstrations, "--demonstrations")
+        if isinstance(self.resolution, bool) or not isinstance(self.resolution, int) or self.resolution < 1:
+            raise ValueError(f"--resolution must be an integer >= 1, got {self.resolution!r}")
         if self.model not in MODELS:
             raise ValueError(f"--model must be one of {MODELS}, got {self.model!r}")
         if self.actions not in ACTIONS:
@@ -263,12 +267,12 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
                                "config": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()}}
     rrd = cfg.rrd_path
     if not cfg.force_size:  # from the map alone: a track too large is refused before its world is built
-        require_fits(estimation_cost(models.load_track(cfg.track), cfg.samples, cfg.holdout_pairs, jobs=cfg.jobs),
+        require_fits(estimation_cost(models.load_track(cfg.track).refined(cfg.resolution), cfg.samples, cfg.holdout_pairs, jobs=cfg.jobs),
                      "--force-size")
     with Stages(console) as stages:
         with stages.stage("build world", 1):
             env = sim.RacetrackEnv(cfg.track, max_steps=cfg.max_steps, start=cfg.start)
-            disc = abstraction.Discretizer.for_env(env)
+            disc = abstraction.Discretizer.for_env(env, resolution=cfg.resolution)
             # recorded demonstrations are checked before the (possibly long) estimation
             loaded = None if cfg.demonstrations is None else _load_demonstrations(cfg.demonstrations, env.world)
         mdp, report = _estimate(cfg, env, stages)
@@ -337,6 +341,7 @@ def _estimate(cfg: RaceConfig, env, stages: Stages):
         return abstraction.estimate_model(env, samples=cfg.samples, seed=cfg.model_seed, jobs=cfg.jobs,
                                           gamma=cfg.gamma, start=cfg.start, cache_dir=cache,
                                           holdout_pairs=cfg.holdout_pairs, progress=st.update,
+                                          resolution=cfg.resolution, executor=cfg.executor,
                                           check_size=False)  # run_race's guard ran (or --force-size) before the world
 
 
@@ -414,7 +419,8 @@ def _evaluate(cfg: RaceConfig, env, domain, run: PolicyRun, expert_rps: float | 
     meas = measure_episodes(run.episodes, gamma=cfg.gamma)
     block = _figures(pred, meas, expert_rps)
     # the same prediction with the visited pairs re-estimated from the visited states
-    on_policy, n_pairs = on_policy_model(env, domain, run.episodes, seed=cfg.seed + 7, jobs=cfg.jobs)
+    on_policy, n_pairs = on_policy_model(env, domain, run.episodes, seed=cfg.seed + 7, jobs=cfg.jobs,
+                                         resolution=cfg.resolution)
     onp = predict_episode(on_policy, executed, horizon=cfg.max_steps, gamma=cfg.gamma)
     block["on_policy_predicted_value"] = float(onp.race_value)
     block["on_policy_value_error"] = float((onp.race_value - meas.race_value) / abs(meas.race_value)) \

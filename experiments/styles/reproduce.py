@@ -1,0 +1,330 @@
+"""``apprentice reproduce styles``: learning driving styles from n demonstrations (a Fig. 7 for styles).
+
+For each style (``learning/domains/styles``) and each setting:
+
+* ``racetrack`` (the discrete model of section 7.4 with the rich basis): the demonstrator is
+  the style's optimal policy; seed ``i`` samples ``max_trajectories`` demonstrations of
+  ``DEMO_LENGTH`` steps from it (``learning.sample_trajectories``); for n = 1..N every
+  method learns from the first n, and its policy is scored exactly: its value under the
+  style's true weights divided by the demonstrator's (``learning.policy_value``);
+* ``mujoco`` (the model estimated from MuJoCo, rich basis): the demonstrator is the style's
+  optimal policy of the estimated model driven with continuous commands by
+  ``sim.controllers.PlanTracker``; seed ``i`` records ``max_trajectories`` whole episodes
+  (start to finish); every method learns from the first n; its greedy table (sampled for
+  the stochastic LPAL policies) drives ``episodes`` seeded MuJoCo episodes, the same seeds
+  as the demonstrator's own reference episodes, and is scored by the ratio of race values
+  under the style's reward and by the distance of feature expectations
+  (:mod:`experiments.styles.demonstrator`).
+
+The paper's expert (optimal under (5, 0, 200), what the three features alone describe) is
+scored the same way, as the line a learner that ignored the style would reach.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+import learning
+from experiments import registry
+from experiments.argtypes import positive_int, preset
+from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, output_dir, stamp
+from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
+from learning.domains.racetrack_styles import load_style, style_names
+
+SETTINGS = ("racetrack", "mujoco")
+DEFAULT_METHODS = tuple(e.method.name for e in registry.MUJOCO_FIG7)  # Fig. 7's four learners
+QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
+FULL = dict(seeds=10, max_trajectories=10, episodes=20)
+DEMO_SEED = 2_000_000
+FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
+          "learn_seconds", "finish_rate", "trust_warnings"]
+
+
+def register(reproduce_subparsers) -> None:
+    p = reproduce_subparsers.add_parser("styles", help="driving styles learned from n demonstrations "
+                                                       "(discrete racetrack and MuJoCo), results/styles.*")
+    p.add_argument("--quick", action="store_true",
+                   help="a smoke run: 1 seed, n = 1..2, 5 MuJoCo episodes (explicit flags still win)")
+    p.add_argument("--track", default="racetrack-1", help="track (default racetrack-1)")
+    p.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
+    p.add_argument("--settings", nargs="+", choices=SETTINGS, default=list(SETTINGS), help="default: both")
+    p.add_argument("--seeds", type=positive_int, default=None, help="seeds (default 10)")
+    p.add_argument("--max-trajectories", type=positive_int, default=None,
+                   help="n = 1..this many demonstrations (default 10)")
+    p.add_argument("--n", type=positive_int, nargs="+", default=None, help="explicit n values (instead of 1..max)")
+    p.add_argument("--episodes", type=positive_int, default=None, help="MuJoCo episodes per learned policy (default 20)")
+    p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
+    p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
+                   help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
+    p.add_argument("--jobs", type=positive_int, default=1,
+                   help="worker processes, one (setting, style) each (default 1)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default results/; with --quick runs/styles-quick/, not committed)")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    for k, full in FULL.items():  # an explicit flag beats --quick
+        setattr(args, k, preset(getattr(args, k), args.quick, QUICK[k], full))
+    styles = args.styles or style_names()
+    for s in styles:
+        load_style(s)  # unknown names fail before any work
+    for m in args.methods:
+        registry.method(m)
+    ns = sorted(set(args.n)) if args.n else list(range(1, args.max_trajectories + 1))
+    command = "apprentice " + " ".join(sys.argv[1:]) if len(sys.argv) > 1 else "apprentice reproduce styles"
+    rows, refs = [], []
+    t0 = time.perf_counter()
+    tasks = [(setting, style) for setting in args.settings for style in styles]
+    with ProcessPoolExecutor(max_workers=args.jobs) if args.jobs > 1 else _Serial() as pool:
+        futures = [pool.submit(_task, args, setting, style, ns) for setting, style in tasks]
+        for (setting, style), fut in zip(tasks, futures):
+            r, ref = fut.result()
+            rows += r
+            refs.append(ref)
+            print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
+    write_outputs(output_dir(args.out, quick=args.quick, name="styles"), rows, refs, command, quick=args.quick)
+    return 0
+
+
+# ---- the two settings ------------------------------------------------------------------------
+
+class _Serial:
+    """``ProcessPoolExecutor``'s interface, run in this process (``--jobs 1``)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def submit(self, fn, *args) -> "_Later":
+        return _Later(fn, args)
+
+
+class _Later:
+    """A call run when its result is asked for (so progress prints as each task ends)."""
+
+    def __init__(self, fn, args) -> None:
+        self.fn, self.args = fn, args
+
+    def result(self):
+        return self.fn(*self.args)
+
+
+def _task(args, setting: str, style: str, ns: list[int]):
+    run = _racetrack if setting == "racetrack" else _mujoco
+    return run(args, load_style(style), ns)
+
+
+def _stochastic(method: str) -> bool:
+    """LPAL's policies are mixtures (Eq. 12): sampled in MuJoCo, the others run greedily."""
+    return registry.method(method).learner in (learning.lpal, learning.bootstrapped_lpal)
+
+
+def _learn(method: str, mdp, demos, ctx):
+    """``(policy, seconds, trust warnings)`` with learning's defaults (nothing tuned per style)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", learning.TrustWarning)
+        out = registry.method(method).learn(mdp, demos, ctx, {})
+    return out.policy, out.seconds, sum(issubclass(w.category, learning.TrustWarning) for w in caught)
+
+
+def _racetrack(args, style, ns):
+    from experiments.styles.demonstrator import style_domain, style_plan
+    from learning.domains.racetrack import TRUE_WEIGHTS, racetrack
+    import models
+
+    base = racetrack(models.load_track(args.track))
+    dom = style_domain(base, style)
+    plan = style_plan(dom)
+    best = learning.policy_value(dom.mdp, plan, dom.weights)
+    paper = learning.plan(base.mdp, TRUE_WEIGHTS)
+    ref = {"setting": "racetrack", "style": style.name, "demonstrator_value": best,
+           "paper_expert_ratio": learning.policy_value(dom.mdp, paper, dom.weights) / best}
+    length = PAPER_DEMO_LENGTH.get(args.track, 20)
+    rows = []
+    for seed in range(args.seeds):
+        demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
+        for n in ns:
+            for method in args.methods:
+                policy, secs, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
+                v = learning.policy_value(dom.mdp, policy, dom.weights)
+                mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
+                rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
+                             "ratio": v / best, "value": v, "demonstrator_value": best,
+                             "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs,
+                             "finish_rate": float("nan"), "trust_warnings": distrust})
+    return rows, ref
+
+
+def _mujoco(args, style, ns):
+    import abstraction
+    import sim
+    from experiments.styles.demonstrator import continuous_env, drive_style, style_domain, style_plan, style_scores
+    from learning.domains.racetrack import TRUE_WEIGHTS
+    from learning.domains.racetrack_features import state_action_features
+
+    env = sim.RacetrackEnv(args.track, max_steps=200)
+    cenv = continuous_env(env)
+    disc = abstraction.Discretizer.for_env(env)
+    mdp, report = abstraction.estimate_model(env, samples=args.samples, seed=0, jobs=1)
+    dom = style_domain(report.domain, style)
+    plan = style_plan(dom)
+    table = state_action_features(dom.states)
+
+    def score(policy=None, stochastic=False, trajs=None):
+        if trajs is None:
+            ctl = abstraction.TablePolicy(policy, disc, mode="sample" if stochastic else "greedy")
+            trajs = sim.drive(env, ctl, episodes=args.episodes, seed=0)
+        return style_scores(trajs, disc, dom, sa_features=table)
+
+    demonstrator = score(trajs=drive_style(cenv, disc, plan, episodes=args.episodes, seed=0))
+    paper = score(learning.plan(mdp, TRUE_WEIGHTS))
+    ref = {"setting": "mujoco", "style": style.name, "demonstrator_value": demonstrator.value,
+           "paper_expert_ratio": paper.value / demonstrator.value}
+    rows = []
+    for seed in range(args.seeds):
+        demos = drive_style(cenv, disc, plan, episodes=max(ns), seed=DEMO_SEED + 1000 * seed)
+        pairs = abstraction.discretize_demonstrations(demos, disc)
+        for n in ns:
+            for method in args.methods:
+                policy, secs, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
+                sc = score(policy, _stochastic(method))
+                rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
+                             "ratio": sc.value / demonstrator.value, "value": sc.value,
+                             "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
+                             "learn_seconds": secs, "finish_rate": sc.finish_rate, "trust_warnings": distrust})
+    env.close()
+    cenv.close()
+    return rows, ref
+
+
+# ---- outputs ---------------------------------------------------------------------------------
+
+def summarise(rows: list[dict]) -> dict:
+    """(setting, style, method, n) -> (mean ratio, std, mean distance, mean learn s, runs)."""
+    out: dict = {}
+    for r in rows:
+        out.setdefault((r["setting"], r["style"], r["method"], r["n"]), []).append(r)
+    return {k: (float(np.mean([r["ratio"] for r in v])), float(np.std([r["ratio"] for r in v])),
+                float(np.mean([r["feature_distance"] for r in v])), float(np.mean([r["learn_seconds"] for r in v])),
+                len(v)) for k, v in out.items()}
+
+
+def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *, quick: bool = False) -> None:
+    """``styles.csv`` (every run), ``styles.md`` (the table) and ``styles.png`` (the figure)."""
+    name = "styles-quick" if quick else "styles"
+    out.mkdir(parents=True, exist_ok=True)
+    header = stamp(command)
+    atomic_write_text(out / f"{name}.csv", csv_text(rows, FIELDS, header=header.strip("_")))
+    atomic_write_text(out / f"{name}.md", _markdown(rows, refs, header))
+    atomic_write_bytes(out / f"{name}.png", _figure(rows, refs))
+    print(f"wrote {out / name}.csv, .md, .png")
+
+
+def claims(rows: list[dict], refs: list[dict]) -> list[str]:
+    """The issue's target, checked on the numbers: bootstrapped MMP from ONE demonstration earns
+    >= 0.95 of the demonstrator in every style, with Monte Carlo MMP beside it."""
+    summary = summarise(rows)
+    boot, mc = registry.BOOTSTRAPPED_MMP.name, registry.MMP.name
+    out = []
+    for setting in dict.fromkeys(r["setting"] for r in refs):
+        parts, met, beats, runs = [], True, True, 0
+        for ref in (r for r in refs if r["setting"] == setting):
+            b = summary.get((setting, ref["style"], boot, 1))
+            m = summary.get((setting, ref["style"], mc, 1))
+            if b is None:
+                met = False
+                continue
+            met &= b[0] >= 0.95
+            runs = b[4]
+            beats &= m is None or b[0] > m[0]
+            parts.append(f"{ref['style']} {b[0]:.3f} (Monte Carlo MMP {m[0]:.3f})" if m else f"{ref['style']} {b[0]:.3f}")
+        if parts:
+            out.append(f"* {setting}, n = 1, bootstrapped MMP / demonstrator over {runs} "
+                       f"seed(s): {'; '.join(parts)}. Target >= 0.95 in every style: {'met' if met else 'not met'}; "
+                       f"bootstrapping beats Monte Carlo in every style: {'yes' if beats else 'no'}.")
+    return out
+
+
+def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
+    summary = summarise(rows)
+    lines = [f"# Driving styles learned from n demonstrations\n", header, "", "## The target, on these numbers\n",
+             *claims(rows, refs), "",
+             "Ratio of the learned policy's true style return to the demonstrator's (mean ± std over seeds; "
+             "racetrack: exact values in the discrete model; MuJoCo: race values of seeded MuJoCo episodes), "
+             "and the mean distance |mu - mu_demo| of feature expectations. `paper's expert`: the optimal policy "
+             "under (5, 0, 200), scored under the style.", ""]
+    for ref in refs:
+        keys = sorted({k for k in summary if k[0] == ref["setting"] and k[1] == ref["style"]}, key=lambda k: (k[2], k[3]))
+        if not keys:
+            continue
+        ns = sorted({k[3] for k in keys})
+        methods = list(dict.fromkeys(k[2] for k in keys))
+        lines.append(f"## {ref['setting']}, style {ref['style']} (demonstrator's value {ref['demonstrator_value']:.1f}; "
+                     f"paper's expert: {ref['paper_expert_ratio']:.3f} of it)\n")
+        table = []
+        for m in methods:
+            cells = []
+            for n in ns:
+                s = summary.get((ref["setting"], ref["style"], m, n))
+                cells.append("" if s is None else f"{s[0]:.3f} ± {s[1]:.3f} ({s[2]:.0f})")
+            secs = np.mean([summary[k][3] for k in keys if k[2] == m])
+            table.append([m, *cells, f"{secs:.1f}"])
+        table.append(["demonstrator", *["1.000" for _ in ns], ""])
+        table.append(["paper's expert", *[f"{ref['paper_expert_ratio']:.3f}" for _ in ns], ""])
+        lines += [markdown_table(["method", *[f"n={n}" for n in ns], "learn s"], table), ""]
+    return "\n".join(lines) + "\n"
+
+
+def _figure(rows: list[dict], refs: list[dict]) -> bytes:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (integer ticks)
+
+    summary = summarise(rows)
+    settings = list(dict.fromkeys(r["setting"] for r in refs))
+    styles = list(dict.fromkeys(r["style"] for r in refs))
+    fig, axes = plt.subplots(len(settings), len(styles), figsize=(4.2 * len(styles), 3.4 * len(settings)),
+                             squeeze=False, sharey=True)
+    for i, setting in enumerate(settings):
+        for j, style in enumerate(styles):
+            ax = axes[i][j]
+            keys = [k for k in summary if k[0] == setting and k[1] == style]
+            for m in dict.fromkeys(k[2] for k in keys):
+                ns = sorted(k[3] for k in keys if k[2] == m)
+                mean = np.array([summary[(setting, style, m, n)][0] for n in ns])
+                std = np.array([summary[(setting, style, m, n)][1] for n in ns])
+                ax.plot(ns, mean, marker="o", ms=3, label=registry.method(m).label)
+                ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
+            ax.axhline(1.0, color="k", lw=1.2, label="demonstrator")
+            ref = next(r for r in refs if r["setting"] == setting and r["style"] == style)
+            ax.axhline(ref["paper_expert_ratio"], color="grey", ls="--", lw=1, label="paper's expert")
+            ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'})", fontsize=10)
+            ax.set_xlabel("demonstrations n")
+            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+            shown = sorted({k[3] for k in keys})
+            if len(shown) == 1:  # one n: a tick at it, not a fractional axis around it
+                ax.set_xticks(shown)
+                ax.set_xlim(shown[0] - 1, shown[0] + 1)
+            if j == 0:
+                ax.set_ylabel("style return / demonstrator's")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
