@@ -18,6 +18,7 @@ import pkgutil
 import signal
 import sys
 import traceback
+import warnings
 
 from experiments import commands
 
@@ -83,10 +84,17 @@ def _message(exc: BaseException) -> str:
     return text
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """A warning as the user reads it: ``warning: <text>``, without the source line that raised it."""
+    return f"warning: {' '.join(str(message).split())}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv  # accepted anywhere on the line, before or after the command
     argv = [a for a in argv if a != "--debug"]
+    if not debug:
+        warnings.formatwarning = _one_line_warning
     parser = build_parser()
     args = parser.parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)

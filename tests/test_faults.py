@@ -398,3 +398,14 @@ def test_solver_failure_is_one_line(monkeypatch, capsys):
 def test_env_max_steps_must_be_a_positive_integer(bad):
     with pytest.raises(ValueError, match="max_steps must be an integer >= 1"):
         sim.RacetrackEnv("tiny", max_steps=bad)
+
+
+def test_cli_prints_warnings_on_one_line(monkeypatch):
+    import warnings as w
+
+    import experiments.cli as cli
+
+    monkeypatch.setattr(w, "formatwarning", w.formatwarning)  # restored after the test
+    with pytest.raises(SystemExit):
+        cli.main(["--version"])
+    assert w.formatwarning(UserWarning("a  long\n  message"), UserWarning, "f.py", 3) == "warning: a long message\n"
