@@ -349,16 +349,24 @@ def _demonstrate(cfg: RaceConfig, env, disc, mdp, loaded, recorder, stages: Stag
     """Stage 3: plan the expert in the model, drive it in MuJoCo (or replay ``loaded``), discretise."""
     with stages.stage("expert demonstrations", max(cfg.demos if loaded is None else 0, 1)) as st:
         expert = learning.plan(mdp, TRUE_WEIGHTS)
-        if loaded is None:
-            trajs = sim.drive(env, _Counting(abstraction.TablePolicy(expert, disc), st), episodes=cfg.demos,
-                              seed=DEMO_SEED + cfg.seed, recorder=recorder, label="demonstration", discretizer=disc)
-            source = "expert table policy (optimal in the estimated model) driven in MuJoCo"
-        else:
-            trajs = loaded
-            for i, t in enumerate(trajs):
-                _replay(recorder, env, t, i, disc)
-            source = str(cfg.demonstrations)
-        return Demonstrations(expert, trajs, abstraction.discretize_demonstrations(trajs, disc), source)
+        return drive_or_replay(cfg, env, disc, abstraction.TablePolicy(expert, disc), expert, loaded, recorder, st,
+                               "expert table policy (optimal in the estimated model) driven in MuJoCo")
+
+
+def drive_or_replay(cfg: RaceConfig, env, disc, controller, plan: np.ndarray, loaded, recorder, stage,
+                    driven: str) -> Demonstrations:
+    """The demonstrations: ``controller`` driven for ``cfg.demos`` seeded episodes (described as
+    ``driven``), or the ``loaded`` ones replayed into the recording; discretised either way."""
+    if loaded is None:
+        trajs = sim.drive(env, _Counting(controller, stage), episodes=cfg.demos, seed=DEMO_SEED + cfg.seed,
+                          recorder=recorder, label="demonstration", discretizer=disc)
+        source = driven
+    else:
+        trajs = loaded
+        for i, t in enumerate(trajs):
+            _replay(recorder, env, t, i, disc)
+        source = str(cfg.demonstrations)
+    return Demonstrations(plan, trajs, abstraction.discretize_demonstrations(trajs, disc), source)
 
 
 def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, stages: Stages) -> list[PolicyRun]:

@@ -36,8 +36,8 @@ import sim
 from abstraction.cost import estimation_cost
 from experiments import registry
 from experiments.mujoco.job import (
-    COMPARED, DEMO_SEED, Demonstrations, PolicyRun, RaceConfig, Stages, _Counting, _estimate, _learn,
-    _load_demonstrations, _replay,
+    COMPARED, PolicyRun, RaceConfig, Stages, _Counting, _estimate, _learn, _load_demonstrations,
+    drive_or_replay,
 )
 from experiments.output import atomic_write_text, stamp
 from experiments.registry import Context, method as find_method
@@ -91,7 +91,8 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
                 plan = style_plan(domain)
                 demo_env = cenv if demonstrator == "tracker" else env
                 ctl = _demonstrator_controller(demonstrator, plan, disc)
-                shown = _demonstrations(cfg, demo_env, disc, plan, ctl, loaded, recorder, st)
+                shown = drive_or_replay(cfg, demo_env, disc, ctl, plan, loaded, recorder, st,
+                                        f"style demonstrator ({type(ctl).__name__}) driven in MuJoCo")
             results["demonstrations"] = shown.summary()
             paper = learning.plan(mdp, TRUE_WEIGHTS)
             runs = [PolicyRun("demonstrator", plan),
@@ -115,19 +116,6 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
     atomic_write_text(out, json.dumps(results, indent=2, default=float) + "\n")
     results["results_path"] = str(out)
     return results
-
-
-def _demonstrations(cfg: RaceConfig, env, disc, plan, ctl, loaded, recorder, stage) -> Demonstrations:
-    if loaded is None:
-        trajs = sim.drive(env, _Counting(ctl, stage), episodes=cfg.demos, seed=DEMO_SEED + cfg.seed,
-                          recorder=recorder, label="demonstration", discretizer=disc)
-        source = f"style demonstrator ({type(ctl).__name__}) driven in MuJoCo"
-    else:
-        trajs = loaded
-        for i, t in enumerate(trajs):
-            _replay(recorder, env, t, i, disc)
-        source = str(cfg.demonstrations)
-    return Demonstrations(plan, trajs, abstraction.discretize_demonstrations(trajs, disc), source)
 
 
 def _race_all(cfg: RaceConfig, env, demo_env, ctl, disc, runs: list[PolicyRun], recorder, stages: Stages) -> None:
