@@ -137,21 +137,27 @@ class MarginProblem:
 
 
 def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: float) -> tuple[np.ndarray, np.ndarray]:
-    """argmin_u rho/2 |u|^2 + max(0, max_j u.(phi_j - v) + L_j - c), by Clarabel.
+    """argmin_u rho/2 |u|^2 + max(0, max_j u.(phi_j - v) + L_j - c), through its dual.
 
-    Returns (u, the cuts' dual weights)."""
-    m, k = phis.shape
-    # x = (u, xi): minimise 1/2 x'Px + q'x subject to A x <= b
-    P = sp.csc_matrix(sp.diags(np.r_[np.full(k, rho), 0.0]))
-    q = np.r_[np.zeros(k), 1.0]
-    A = sp.csc_matrix(np.vstack([np.hstack([phis - v, -np.ones((m, 1))]), np.r_[np.zeros(k), -1.0][None, :]]))
-    b = np.r_[c - margins, 0.0]
+    With a_j = phi_j - v and b_j = L_j - c the dual is the m-variable QP
+    max_z b.z - |A'z|^2 / (2 rho) over z >= 0, sum z <= 1, and u = -A'z / rho: its size is
+    the number of cuts, not of features, so many features cost one Gram matrix. Solved by
+    Clarabel; returns (u, the cuts' dual weights z)."""
+    a = phis - v
+    m = a.shape[0]
+    G = (a @ a.T) / rho
+    P = sp.csc_matrix(np.triu(0.5 * (G + G.T)))
+    q = -(margins - c)
+    # z >= 0 and sum z <= 1 as A z + s = b, s >= 0
+    A = sp.csc_matrix(np.vstack([-np.eye(m), np.ones((1, m))]))
+    b = np.r_[np.zeros(m), 1.0]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
     if str(sol.status) not in ("Solved", "AlmostSolved"):
         raise SolverError(f"MMP cutting-plane QP failed: Clarabel status {sol.status}")
-    return np.asarray(sol.x[:k]), np.asarray(sol.z[:m])
+    z = np.clip(np.asarray(sol.x), 0.0, None)
+    return -(a.T @ z) / rho, z
 
 
 # Cuts whose dual weight stays below this share for _PRUNE_AFTER QPs in a row are dropped:
