@@ -14,8 +14,8 @@ import abstraction
 import learning
 import sim
 from experiments.mujoco.job import DEMO_SEED
+from experiments.mujoco.lpal_failure import SIGNS, lpal_counts
 from learning.domains.racetrack import TRUE_WEIGHTS
-from learning.lpal import bootstrapped_feature_bounds
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,15 +29,14 @@ def main(argv: list[str] | None = None) -> int:
     expert = learning.plan(mdp, TRUE_WEIGHTS)
     trajs = sim.drive(env, abstraction.TablePolicy(expert, disc), episodes=1, seed=DEMO_SEED, discretizer=disc)
     demos = abstraction.discretize_demonstrations(trajs, disc)
-    per_step = 1.0 - mdp.gamma
+    c = lpal_counts(mdp, demos, expert)
     print("features: on-road, off-road, finish (per step)")
-    print("bootstrapped bounds v^E (Eq. 19):", np.round(bootstrapped_feature_bounds(mdp, demos) * per_step, 4))
-    print("expert's counts:                 ", np.round(learning.feature_expectations(mdp, expert) * per_step, 4))
-    for signs in ("nonnegative", "free"):
-        res = learning.bootstrapped_lpal(mdp, demos, signs=signs)
-        v = learning.feature_expectations(mdp, res.policy) * per_step
+    print("bootstrapped bounds v^E (Eq. 19):", np.round(c.bounds, 4))
+    print("expert's counts:                 ", np.round(c.expert, 4))
+    for signs in SIGNS:
+        v = c.learned[signs]
         print(f"bootstrapped LPAL, signs={signs}: counts {np.round(v, 4)}, margin "
-              f"{res.info['margin'] * per_step:.4f}, reward per step {float(v @ TRUE_WEIGHTS):.3f}")
+              f"{c.margin[signs]:.4f}, reward per step {float(v @ TRUE_WEIGHTS):.3f}")
     env.close()
     return 0
 

@@ -151,13 +151,24 @@ def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: flo
     # z >= 0 and sum z <= 1 as A z + s = b, s >= 0
     A = sp.csc_matrix(np.vstack([-np.eye(m), np.ones((1, m))]))
     b = np.r_[np.zeros(m), 1.0]
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
-    if str(sol.status) not in ("Solved", "AlmostSolved"):
+    for retry in _QP_RETRIES:
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for name, value in retry.items():
+            setattr(settings, name, value)
+        sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
+        if str(sol.status) in ("Solved", "AlmostSolved"):
+            break
+    else:
         raise SolverError(f"MMP cutting-plane QP failed: Clarabel status {sol.status}")
     z = np.clip(np.asarray(sol.x), 0.0, None)
     return -(a.T @ z) / rho, z
+
+
+# Clarabel's defaults first; only if they fail (a tiny rho makes G = AA'/rho rank-k with
+# entries ~1e6, and equilibration can stall the interior point at InsufficientProgress),
+# the same QP without equilibration, then with a larger static regularisation.
+_QP_RETRIES = ({}, {"equilibrate_enable": False}, {"static_regularization_constant": 1e-7})
 
 
 # Cuts whose dual weight stays below this share for _PRUNE_AFTER QPs in a row are dropped:

@@ -124,10 +124,20 @@ def test_reproduce_mujoco_writes_its_figure_on_tiny(tmp_path, monkeypatch, capsy
                  "--samples", "2", "--jobs", "1", "--methods", "monte_carlo_mmp", "bootstrapped_mmp", "--out", str(out)])
     capsys.readouterr()
     assert code == 0
-    rows = [line.split(",") for line in (out / "mujoco.csv").read_text().splitlines()[2:]]
+    body = [line for line in (out / "mujoco.csv").read_text().splitlines() if not line.startswith("#")]
+    rows = [line.split(",") for line in body[1:]]
     assert sorted({(r[1], r[4]) for r in rows if r[1] != "expert"}) == [
         ("bootstrapped_mmp", "1"), ("bootstrapped_mmp", "2"), ("monte_carlo_mmp", "1"), ("monte_carlo_mmp", "2")]
     assert (out / "mujoco.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = (out / "mujoco.md").read_text()
     assert "What differs from the paper" in text and "bootstrapped MMP" in text
+    assert "## Targets (bootstrapped MMP" in text and "No run with w = 0" in text
+    # the report rendered again from the CSV alone has the same table and targets
+    again = tmp_path / "again"
+    again.mkdir()
+    assert main(["reproduce", "mujoco", "--from-csv", str(out / "mujoco.csv"), "--out", str(again)]) == 0
+    capsys.readouterr()
+    rendered = (again / "mujoco.md").read_text()
+    assert "Report rendered from its CSV" in rendered
+    assert rendered.split("\n", 3)[3] == text.split("\n", 3)[3]  # everything below the provenance line
     assert main(["reproduce", "mujoco", "--methods", "nope", "--out", str(out)]) == 2

@@ -2,7 +2,7 @@
 
 The demonstrator is the centerline driver with continuous commands
 (``CenterlineDriver(track, continuous=True)``, env ``action_mode="continuous"``) on
-racetrack-1, 10 seeds x {1, 5} demonstrations; the uniform model is the cached
+racetrack-1, 10 seeds x {1, 10} demonstrations; the uniform model is the cached
 20-samples-per-pair estimate (model seed 0). Per seed and number of demonstrations:
 
 * the share of demonstrated transitions with probability 0 in the uniform model (command
@@ -15,10 +15,15 @@ racetrack-1, 10 seeds x {1, 5} demonstrations; the uniform model is the cached
 * the default learner of ``apprentice race`` (bootstrapped MMP) on the demonstration-aware
   model with the inferred actions (the race default), and on the uniform model with the
   command actions (the behaviour before the demonstration-aware model), raced for 20 MuJoCo
-  episodes (seeds 0-19) beside the demonstrator's own 20 episodes on the same seeds.
+  episodes (seeds 0-19) beside the demonstrator's own 20 episodes on the same seeds, with
+  the warnings ``apprentice race --demonstrations FILE`` would print for it (the learner's
+  ``learning.TrustWarning`` and the race's own check against the expert table,
+  ``experiments.mujoco.job.race_check``).
 
 Targets: zero-probability share <= 2 %; the learned table finishes >= 0.99 of its episodes
-at a reward per step no lower than the demonstrator's; demonstration-aware estimate < 10 s.
+at a reward per step no lower than the demonstrator's; in every seed at 1 and 10
+demonstrations the learned table finishes >= 0.99 of its episodes or a warning says it is
+not to be trusted; demonstration-aware estimate < 10 s.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ import numpy as np
 
 TITLE = "Continuous demonstrations: model fit and the default learner in MuJoCo"
 SEEDS = tuple(range(100, 110))
-DEMOS = (1, 5)
+DEMOS = (1, 10)  # the target's numbers of demonstrations (5 was measured before, see git history)
+FINISH_OR_WARN = (1, 10)  # the numbers of demonstrations of the finish-or-warn target
 EPISODES = 20
 HELD_OUT = 10
 TARGET_ZERO = 0.02
@@ -38,9 +44,14 @@ TARGET_FINISH = 0.99
 TARGET_SECONDS = 10.0
 
 
-def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, episodes: int) -> dict:
+def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, episodes: int,
+          expert: dict) -> dict:
+    import warnings
+
     import abstraction
+    import learning
     import sim
+    from experiments.mujoco.job import race_check
     from abstraction.evaluation import measure_episodes
     from abstraction.fit import demonstration_fit, infer_actions, outcome_probabilities
     from experiments.registry import Context
@@ -71,12 +82,30 @@ def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, e
     ctx = Context(expert_policy=None, coordinates=domain.coordinates)
     for name, model, demos in (("aware", mdp, steps.pairs(rep.actions)), ("uniform", domain.mdp, steps.pairs())):
         t0 = time.perf_counter()
-        policy, _ = learner.run(model, demos, ctx)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", learning.TrustWarning)
+            policy, _ = learner.run(model, demos, ctx)
         row[f"{name}_learn_seconds"] = time.perf_counter() - t0
         runs = measure_episodes(sim.drive(env, abstraction.TablePolicy(policy, disc), episodes=episodes, seed=0),
                                 gamma=0.99)
         row[f"{name}_rps"], row[f"{name}_finish"] = runs.reward_per_step, runs.finish_rate
+        raced = {"reward_per_step": runs.reward_per_step, "finish_rate": runs.finish_rate}
+        row[f"{name}_warnings"] = [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)] \
+            + race_check(raced, expert)
     return row
+
+
+def _expert(env, domain, disc, episodes: int) -> dict:
+    """The race's expert: the estimated model's optimal table under (5, 0, 200), same seeds."""
+    import abstraction
+    import learning
+    import sim
+    from abstraction.evaluation import measure_episodes
+    from learning.domains.racetrack import TRUE_WEIGHTS
+
+    plan = learning.plan(domain.mdp, TRUE_WEIGHTS)
+    runs = measure_episodes(sim.drive(env, abstraction.TablePolicy(plan, disc), episodes=episodes, seed=0), gamma=0.99)
+    return {"reward_per_step": runs.reward_per_step, "finish_rate": runs.finish_rate}
 
 
 def _two_axis_share(P, steps, disc) -> float:
@@ -110,23 +139,52 @@ def run(quick: bool = False) -> str:
     disc = abstraction.Discretizer.for_env(env)
     default = RaceConfig().method
     learner = method(default)
+    expert = _expert(env, report.domain, disc, episodes)
     rows = []
     for n in DEMOS:
         for seed in seeds:
-            rows.append(_case(env, cenv, driver, report.domain, report, disc, learner, seed, n, episodes))
+            rows.append(_case(env, cenv, driver, report.domain, report, disc, learner, seed, n, episodes, expert))
             print(f"  seed {seed} n={n}: zero {rows[-1]['zero_aware']:.3f} held-out {rows[-1]['zero_aware_held_out']:.3f}"
                   f" aware {rows[-1]['aware_rps']:.2f}/{rows[-1]['aware_finish']:.2f}"
+                  f" ({len(rows[-1]['aware_warnings'])} warning(s))"
                   f" uniform {rows[-1]['uniform_rps']:.2f}/{rows[-1]['uniform_finish']:.2f}", flush=True)
     env.close()
     cenv.close()
-    return _report(rows, default, episodes, load_before, os.getloadavg()[0])
+    return _report(rows, default, episodes, expert, load_before, os.getloadavg()[0])
 
 
 def _pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
-def _report(rows: list[dict], learner: str, episodes: int, load_before: float, load_after: float) -> str:
+def _finish_or_warn(rows: list[dict]) -> str:
+    """The finish-or-warn target at each of FINISH_OR_WARN: seeds that finish, seeds that warn
+    instead, and seeds that do neither (a silent failure)."""
+    parts, silent = [], 0
+    for n in FINISH_OR_WARN:
+        sel = [r for r in rows if r["n"] == n]
+        if not sel:
+            continue
+        finish = [r for r in sel if r["aware_finish"] >= TARGET_FINISH]
+        warned = [r for r in sel if r["aware_finish"] < TARGET_FINISH and r["aware_warnings"]]
+        quiet = [r for r in sel if r["aware_finish"] < TARGET_FINISH and not r["aware_warnings"]]
+        silent += len(quiet)
+        part = (f"{n} demonstration(s): {len(finish)}/{len(sel)} seeds finish >= {TARGET_FINISH}, "
+                f"{len(warned)} warn instead, {len(quiet)} neither")
+        if quiet:
+            part += " (seeds " + ", ".join(str(r["seed"]) for r in quiet) + ")"
+        parts.append(part)
+    if not parts:
+        return ""
+    flagged = sum(1 for r in rows if r["aware_warnings"])
+    return (f"Finish-or-warn target (bootstrapped MMP finishes >= {TARGET_FINISH} of its episodes in every seed, or "
+            "`apprentice race` warns): " + "; ".join(parts) + f" ({'meets' if not silent else 'misses'}). "
+            f"Warnings printed on {flagged}/{len(rows)} cases in all"
+            + (": " + "; ".join(sorted({w for r in rows for w in r["aware_warnings"]})) if flagged else "") + ".")
+
+
+def _report(rows: list[dict], learner: str, episodes: int, expert: dict, load_before: float,
+            load_after: float) -> str:
     from experiments.output import markdown_table
 
     summary = []
@@ -145,7 +203,8 @@ def _report(rows: list[dict], learner: str, episodes: int, load_before: float, l
         ])
     per_seed = [[r["seed"], r["n"], r["steps"], _pct(r["zero_uniform_command"]), _pct(r["zero_aware_held_out"]),
                  f"{r['aware_seconds']:.2f}", f"{r['demonstrator_rps']:.2f}",
-                 f"{r['aware_rps']:.2f}", f"{r['aware_finish']:.2f}", f"{r['uniform_rps']:.2f}", f"{r['uniform_finish']:.2f}"]
+                 f"{r['aware_rps']:.2f}", f"{r['aware_finish']:.2f}", "yes" if r["aware_warnings"] else "no",
+                 f"{r['uniform_rps']:.2f}", f"{r['uniform_finish']:.2f}"]
                 for r in rows]
     meets = [r for r in rows if r["aware_finish"] >= TARGET_FINISH and r["aware_rps"] >= r["demonstrator_rps"]]
     lines = [
@@ -172,6 +231,10 @@ def _report(rows: list[dict], learner: str, episodes: int, load_before: float, l
         f"worst {max(r['aware_seconds'] for r in rows):.2f} s "
         f"({'meets' if max(r['aware_seconds'] for r in rows) < TARGET_SECONDS else 'misses'}).",
         "",
+        _finish_or_warn(rows) + f" The race's check compares with the expert table (optimal in the uniform estimate "
+        f"under (5, 0, 200), {expert['reward_per_step']:.2f} per step, finish rate {expert['finish_rate']:.2f} on the "
+        "same seeds).",
+        "",
         "Why held-out transitions stay unexplained: of the held-out steps no action of the demonstration-aware model "
         f"explains, {_pct(np.nanmean([r['held_out_two_axis'] for r in rows]))} (mean over cases) change the velocity "
         "level on both axes in one period (the continuous driver turns; each discrete action changes one axis), so "
@@ -181,7 +244,8 @@ def _report(rows: list[dict], learner: str, episodes: int, load_before: float, l
         "Per seed:",
         "",
         markdown_table(["seed", "demos", "steps", "zero, uniform", "zero, aware, held-out", "aware s",
-                        "demonstrator r/step", "aware r/step", "aware finish", "uniform r/step", "uniform finish"],
+                        "demonstrator r/step", "aware r/step", "aware finish", "aware warns", "uniform r/step",
+                        "uniform finish"],
                        per_seed),
         "",
         f"Machine load average (1 min) {load_before:.1f} before, {load_after:.1f} after (2 cores).",

@@ -75,6 +75,9 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/; with --quick runs/mujoco-quick/, not committed)")
+    p.add_argument("--from-csv", type=Path, default=None, metavar="CSV",
+                   help="no run: rewrite mujoco.md and mujoco.png from a finished run's mujoco.csv (into --out, "
+                        "default beside the CSV); the model is the run's, loaded from the cache")
     add_backend_arguments(p)
     p.set_defaults(func=_reproduce)
 

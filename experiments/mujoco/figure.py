@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import io
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -187,7 +188,9 @@ def plot(rows: list[dict], track: str) -> bytes:
     return buf.getvalue()
 
 
-def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> str:
+def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpal: str | None = None) -> str:
+    """The Markdown file: table, the issue's targets for bootstrapped MMP, differences from the
+    paper and findings (``lpal``: the measured bootstrapped-LPAL explanation, if any)."""
     from experiments.output import markdown_table
 
     summary = summarise(rows)
@@ -211,6 +214,7 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
         f"per step, finish rate {expert['finish_rate']:.2f}.", "",
         markdown_table(["method", "n", "seeds", "reward/step (mean ± sd)", "/ expert", "steps", "walls/step",
                         "finish rate", "learn CPU s"], table), "",
+        *_targets(summary, expert, rows),
         "## What differs from the paper, and why", "",
         "* The model is not given: it is estimated from one-period MuJoCo rollouts (`abstraction.estimate_model`, "
         f"{model['samples_per_pair']} samples per pair; held-out TV {model['holdout_tv_mean']:.3f} against 50 fresh "
@@ -232,12 +236,58 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict) -> 
         "finish feature is never demonstrated (`apprentice race` demonstrates whole episodes instead).",
         "",
         "## Findings", "",
-        *_findings(summary, expert, rows),
+        *_findings(summary, expert, rows, lpal),
         "",
     ])
 
 
-def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
+# The targets the default bootstrapped MMP is held to on this reproduction, per n.
+TARGET_FINISH = 0.99
+TARGET_RATIO = 0.95
+
+
+def _zero_weights(r: dict) -> bool:
+    return bool(r["weights"]) and not any(float(x) for x in str(r["weights"]).split())
+
+
+def _targets(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
+    """Bootstrapped MMP against its targets: finish rate and share of the expert at every n,
+    the largest n not below n = 1, no run with w = 0."""
+    ns = sorted(n for (m, n) in summary if m == BOOT_MMP)
+    if not ns:
+        return []
+    table, missed = [], []
+    for n in ns:
+        s = summary[(BOOT_MMP, n)]
+        finish, ratio = s["finish_rate"][0], s["reward_per_step"][0] / expert["reward_per_step"]
+        runs = [r for r in rows if r["method"] == BOOT_MMP and r["n_trajectories"] == n]
+        worst = min(r["finish_rate"] for r in runs)
+        ok_f, ok_r = finish >= TARGET_FINISH, ratio >= TARGET_RATIO
+        if not (ok_f and ok_r):
+            missed.append(n)
+        table.append([str(n), f"{finish:.3f}", f"{worst:.2f}", "met" if ok_f else "NOT met",
+                      f"{ratio:.3f}", "met" if ok_r else "NOT met"])
+    from experiments.output import markdown_table
+
+    first, last = summary[(BOOT_MMP, ns[0])]["reward_per_step"][0], summary[(BOOT_MMP, ns[-1])]["reward_per_step"][0]
+    runs = [r for r in rows if r["method"] == BOOT_MMP]
+    zero = [r for r in runs if _zero_weights(r)]
+    lines = [
+        "## Targets (bootstrapped MMP, the learners' default)", "",
+        f"Finish rate >= {TARGET_FINISH} (mean over seeds) and >= {TARGET_RATIO} of the expert's reward per step at "
+        f"every n; n = {ns[-1]} not below n = {ns[0]}; no run with w = 0.", "",
+        markdown_table(["n", "finish rate (mean)", "worst seed", f">= {TARGET_FINISH}", "/ expert",
+                        f">= {TARGET_RATIO}"], table), "",
+        "* Every n: " + ("met." if not missed else "NOT met at n = " + ", ".join(str(n) for n in missed) + "."),
+    ]
+    if len(ns) > 1:
+        lines.append(f"* n = {ns[-1]} ({last:.2f} per step) not below n = {ns[0]} ({first:.2f}): "
+                     + ("met." if last >= first else f"NOT met ({last - first:+.2f} per step)."))
+    lines += [f"* No run with w = 0: " + ("met" if not zero else "NOT met") + f" ({len(zero)} of {len(runs)} runs).", ""]
+    return lines
+
+
+def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = None) -> list[str]:
     """Data-driven remarks on the table (which claims of section 7.6 carry over to MuJoCo)."""
     def ratio(key: str, n: int) -> float:
         return summary[(key, n)]["reward_per_step"][0] / expert["reward_per_step"] if (key, n) in summary else float("nan")
@@ -259,20 +309,27 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
                "policy comes near all three and the LP trades the finish for on-road steps")
         out.append(f"* Bootstrapped LPAL fails as in the paper ({ratio(BOOT_LPAL, 1):.2f} of the expert at "
                    f"n = 1, {walls:.2f} wall contacts per step, finish rate {finish:.2f}): {how}.")
-        out.append(LPAL_NEVER_FINISHES)
-    if (MC_LPAL, 1) in summary:
-        out.append(f"* Monte Carlo LPAL does not fail here ({ratio(MC_LPAL, 1):.2f} at n = 1): the "
+        if lpal:
+            out.append(lpal)
+    if (MC_LPAL, 1) in summary and ratio(MC_LPAL, 1) >= 0.8:
+        out.append(f"* Monte Carlo LPAL does not fail here ({ratio(MC_LPAL, 1):.2f} of the expert at n = 1): the "
                    "paper's LPAL failure does not carry over. Not isolated; one candidate: the MuJoCo expert touches "
-                   "walls on ~13% of its steps, so the demonstrated off-road count is high and beating it on every "
-                   "feature does not require hitting walls.")
-    out.append("* Neither MMP variant improves monotonically with n, and the two are within a seed's spread of each "
-               "other.")
+                   f"walls on {expert['wall_contacts_per_step']:.0%} of its steps, so the demonstrated off-road count "
+                   "is high and beating it on every feature does not require hitting walls.")
+    for key, label in ((BOOT_MMP, "Bootstrapped MMP"), (MC_MMP, "Monte Carlo MMP")):
+        seq = [ratio(key, n) for n in ns if (key, n) in summary]
+        if len(seq) > 1:
+            steady = all(b >= a for a, b in zip(seq, seq[1:]))
+            out.append(f"* {label} over n = {ns[0]}..{ns[-1]}: {min(seq):.3f} to {max(seq):.3f} of the expert, "
+                       + ("non-decreasing in n." if steady else "not monotone in n") +
+                       ("" if steady else f" (the largest drop between consecutive n: "
+                        f"{max(a - b for a, b in zip(seq, seq[1:])):.3f})."))
     import learning
 
     for entry in (e for e in reversed(METHODS) if e.method.learner in (learning.mmp, learning.bootstrapped_mmp)):
         key, label = entry.key, entry.label
         runs = [r for r in rows if r["method"] == key]
-        stuck = [r for r in runs if r["weights"] and not any(float(x) for x in r["weights"].split())]
+        stuck = [r for r in runs if _zero_weights(r)]
         if runs:
             fails = [r for r in runs if r["finish_rate"] < 0.5]
             both = sum(1 for r in fails if r in stuck)
@@ -285,26 +342,14 @@ def _findings(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
     return out
 
 
-# Measured by `python -m experiments.lpal_bounds` (racetrack-1 model, model seed 0, one
-# demonstration of the `apprentice race` defaults); per-step counts = discounted counts * (1 - gamma).
-LPAL_NEVER_FINISHES = (
-    "* Why bootstrapped LPAL never finishes: its bounds (Eq. 19) are the best count of each feature alone among "
-    "the expert-consistent policies: 0.995 on-road, 0.948 off-road and 0.036 finish per step (the expert's own: "
-    "0.821, 0.144, 0.036). On-road and off-road are complementary (they sum to one per step), so no policy comes "
-    "within 0.47 of both; the LP's worst-case margin (Eq. 20) is set by that trade-off (-0.472 per step, at "
-    "0.524 on-road / 0.476 off-road), and the finish's shortfall, at most 0.036 per step, is never the worst "
-    "feature, so the optimum is indifferent to finishing and the returned policy does not finish (finish count "
-    "0.000). The simplex's sign assumption makes it worse, since the zero-weight off-road feature is sought like "
-    "a reward, but the sign-free game over [F, -F] (`signs='free'`) reaches the same margin and the same counts: "
-    "the failure is the per-feature bounds, not the signs.")
-
-
 def reproduce(args: argparse.Namespace) -> int:
-    from experiments.output import atomic_write_bytes, atomic_write_text, stamp
+    from experiments.output import atomic_write_text, stamp
 
     from experiments.argtypes import preset
     from experiments.preflight import check_output_dir
 
+    if getattr(args, "from_csv", None):
+        return render(args)
     given = {k: getattr(args, k) for k in FULL}  # explicit flags beat --quick
     seeds, n_max, episodes = (preset(given[k], args.quick, QUICK[k], FULL[k]) for k in FULL)
     if seeds < 1 or n_max < 1 or episodes < 1:
@@ -354,11 +399,89 @@ def reproduce(args: argparse.Namespace) -> int:
     setup = (f"Setup: {args.track}; {seeds} seed(s); n = 1..{n_max} demonstrations of {DEMO_LENGTH.get(args.track, 20)} "
              f"steps; {episodes} MuJoCo episodes per learned policy; model {args.samples} rollouts per pair; "
              f"wall time {time.perf_counter() - t0:.0f} s on {executor.describe()}.")
-    out = args.out
-    atomic_write_text(out / "mujoco.csv", to_csv(rows, line))
-    atomic_write_bytes(out / "mujoco.png", plot(rows, args.track))
-    text = report(rows, args.track, line, setup, model_report.summary())
+    # the setup line rides in the CSV header, so --from-csv can render the same report
+    atomic_write_text(args.out / "mujoco.csv", to_csv(rows, line + "\n# " + setup))
+    print(f"wrote {args.out / 'mujoco.csv'}")
+    return _write_report(rows, args.track, args.samples, line, setup, args.out, keys)
+
+
+def _lpal_text(track: str, samples: int, n_max: int) -> str:
+    """The bootstrapped-LPAL explanation, measured on seed 0's demonstrations at n = 1 and n_max."""
+    from experiments.mujoco.lpal_failure import lpal_counts, lpal_finding
+
+    _, _, mdp, _, expert = _setup(track, samples)
+    demos = _demos(track, samples, 0, n_max)
+    counts = [lpal_counts(mdp, demos[:n], expert) for n in sorted({1, n_max})]
+    return lpal_finding(counts, f"this run's estimated model and seed 0's demonstrations")
+
+
+def _write_report(rows: list[dict], track: str, samples: int, line: str, setup: str, out: Path, keys) -> int:
+    from experiments.output import atomic_write_bytes, atomic_write_text
+
+    _, _, _, model_report, _ = _setup(track, samples)
+    n_max = max(int(r["n_trajectories"]) for r in rows if r["method"] != "expert")
+    lpal = _lpal_text(track, samples, n_max) if BOOT_LPAL in keys else None
+    atomic_write_bytes(out / "mujoco.png", plot(rows, track))
+    text = report(rows, track, line, setup, model_report.summary(), lpal)
     atomic_write_text(out / "mujoco.md", text)
     print(text)
-    print(f"wrote {out / 'mujoco.csv'}, {out / 'mujoco.png'}, {out / 'mujoco.md'}")
+    print(f"wrote {out / 'mujoco.png'}, {out / 'mujoco.md'}")
     return 0
+
+
+INT_FIELDS = ("seed", "n_trajectories")
+TEXT_FIELDS = ("track", "method", "label", "weights")
+
+
+def read_rows(path: Path) -> tuple[list[dict], list[str]]:
+    """The rows of a ``mujoco.csv`` and its ``#`` header lines (provenance, setup)."""
+    import csv
+
+    lines = Path(path).read_text().splitlines()
+    header = [ln[2:] for ln in lines if ln.startswith("# ")]
+    body = [ln for ln in lines if not ln.startswith("#")]
+    rows = []
+    for i, r in enumerate(csv.DictReader(body)):
+        missing = [f for f in FIELDS if f not in r]
+        if missing:
+            raise ValueError(f"{path}: not a mujoco.csv (columns {missing} missing)")
+        try:
+            rows.append({k: (v if k in TEXT_FIELDS or v == "" else int(v) if k in INT_FIELDS else float(v))
+                         for k, v in r.items()})
+        except ValueError as e:
+            raise ValueError(f"{path}: row {i + 1}: {e}") from None
+    if not any(r["method"] == "expert" for r in rows):
+        raise ValueError(f"{path}: no expert row")
+    return rows, header
+
+
+def render(args: argparse.Namespace) -> int:
+    """``--from-csv``: rewrite mujoco.md and mujoco.png from a finished run's CSV (no learning, no
+    MuJoCo episodes; the model comes from the cache, the LPAL explanation is recomputed)."""
+    from experiments.preflight import check_input_file, check_output_dir
+
+    path = Path(args.from_csv)
+    check_input_file(path, "--from-csv")
+    rows, header = read_rows(path)
+    out = check_output_dir(Path(args.out) if args.out else path.parent, "--out")
+    line = header[0] if header else "_Provenance not recorded in the CSV._"
+    tracks = {r["track"] for r in rows}
+    if len(tracks) != 1:
+        raise ValueError(f"{path}: rows from more than one track: {sorted(tracks)}")
+    track = tracks.pop()
+    samples = args.samples
+    if len(header) > 1:
+        setup = header[1]
+        recorded = re.search(r"model (\d+) rollouts per pair", setup)
+        samples = int(recorded.group(1)) if recorded else samples  # the run's model, not the flag's default
+    else:
+        learned = [r for r in rows if r["method"] != "expert"]
+        setup = (f"Setup: {track}; {len({r['seed'] for r in learned})} seed(s); n = 1..{max(r['n_trajectories'] for r in learned)} "
+                 f"demonstrations of {DEMO_LENGTH.get(track, 20)} steps; model {samples} rollouts per pair; "
+                 "episodes per policy and wall time as in the command above (not recorded in the CSV).")
+    import datetime as _dt
+
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    line += f" _Report rendered from its CSV by `apprentice reproduce mujoco --from-csv {path}` on {now}._"
+    keys = {r["method"] for r in rows}
+    return _write_report(rows, track, samples, line, setup, out, keys)
