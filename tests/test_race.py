@@ -140,4 +140,12 @@ def test_reproduce_mujoco_writes_its_figure_on_tiny(tmp_path, monkeypatch, capsy
     rendered = (again / "mujoco.md").read_text()
     assert "Report rendered from its CSV" in rendered
     assert rendered.split("\n", 3)[3] == text.split("\n", 3)[3]  # everything below the provenance line
+    assert not (out / "mujoco.partial.csv").exists()  # the checkpoint goes once the run ends
+    # a stopped run's checkpoint renders, labelled partial
+    lines = (out / "mujoco.csv").read_text().splitlines()
+    (again / "mujoco.partial.csv").write_text("\n".join(lines[:2] + ["# Partial run: 1 of the command's 2 (seed, n) "
+                                                                     "groups finished"] + lines[2:]) + "\n")
+    assert main(["reproduce", "mujoco", "--from-csv", str(again / "mujoco.partial.csv")]) == 0
+    capsys.readouterr()
+    assert "not the command's full grid" in (again / "mujoco.md").read_text()
     assert main(["reproduce", "mujoco", "--methods", "nope", "--out", str(out)]) == 2

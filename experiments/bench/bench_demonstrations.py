@@ -37,6 +37,10 @@ TITLE = "Continuous demonstrations: model fit and the default learner in MuJoCo"
 SEEDS = tuple(range(100, 110))
 DEMOS = (1, 10)  # the target's numbers of demonstrations (5 was measured before, see git history)
 FINISH_OR_WARN = (1, 10)  # the numbers of demonstrations of the finish-or-warn target
+# The numbers of demonstrations at which the default learner also learns on the uniform model
+# with the command actions (the behaviour before the demonstration-aware model): none in the
+# committed run, to halve its cost on a shared machine; its earlier figures are in git history.
+UNIFORM_AT: tuple[int, ...] = ()
 EPISODES = 20
 HELD_OUT = 10
 TARGET_ZERO = 0.02
@@ -80,7 +84,10 @@ def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, e
         "demonstrator_rps": demonstrator.reward_per_step, "demonstrator_finish": demonstrator.finish_rate,
     }
     ctx = Context(expert_policy=None, coordinates=domain.coordinates)
-    for name, model, demos in (("aware", mdp, steps.pairs(rep.actions)), ("uniform", domain.mdp, steps.pairs())):
+    learners = [("aware", mdp, steps.pairs(rep.actions))] + ([("uniform", domain.mdp, steps.pairs())] if n in UNIFORM_AT
+                                                             else [])
+    row.update(uniform_rps=float("nan"), uniform_finish=float("nan"), uniform_warnings=[])
+    for name, model, demos in learners:
         t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", learning.TrustWarning)
@@ -147,10 +154,14 @@ def run(quick: bool = False) -> str:
             print(f"  seed {seed} n={n}: zero {rows[-1]['zero_aware']:.3f} held-out {rows[-1]['zero_aware_held_out']:.3f}"
                   f" aware {rows[-1]['aware_rps']:.2f}/{rows[-1]['aware_finish']:.2f}"
                   f" ({len(rows[-1]['aware_warnings'])} warning(s))"
-                  f" uniform {rows[-1]['uniform_rps']:.2f}/{rows[-1]['uniform_finish']:.2f}", flush=True)
+                  f" uniform {_num(rows[-1]['uniform_rps'])}/{_num(rows[-1]['uniform_finish'])}", flush=True)
     env.close()
     cenv.close()
     return _report(rows, default, episodes, expert, load_before, os.getloadavg()[0])
+
+
+def _num(x: float) -> str:
+    return f"{x:.2f}" if np.isfinite(x) else "-"
 
 
 def _pct(x: float) -> str:
@@ -193,18 +204,19 @@ def _report(rows: list[dict], learner: str, episodes: int, expert: dict, load_be
         col = lambda k: np.array([r[k] for r in sel])  # noqa: E731
         ok = lambda name: int(sum(r[f"{name}_finish"] >= TARGET_FINISH and  # noqa: E731
                                   r[f"{name}_rps"] >= r["demonstrator_rps"] for r in sel))
+        learned = lambda name: (f"{col(name + '_rps').mean():.2f} / {col(name + '_finish').mean():.2f} "  # noqa: E731
+                                f"({ok(name)}/{len(sel)})" if np.isfinite(col(name + "_rps")).all() else "not run")
         summary.append([
             n, len(sel), _pct(col("zero_uniform_command").mean()), _pct(col("zero_uniform_every").mean()),
             f"{col('agreement').mean():.2f}", _pct(col("zero_aware").max()), _pct(col("zero_aware_held_out").mean()),
             _pct(col("zero_aware_held_out").max()), f"{col('aware_seconds').max():.2f} s",
             f"{col('demonstrator_rps').mean():.2f}",
-            f"{col('aware_rps').mean():.2f} / {col('aware_finish').mean():.2f} ({ok('aware')}/{len(sel)})",
-            f"{col('uniform_rps').mean():.2f} / {col('uniform_finish').mean():.2f} ({ok('uniform')}/{len(sel)})",
+            learned("aware"), learned("uniform"),
         ])
     per_seed = [[r["seed"], r["n"], r["steps"], _pct(r["zero_uniform_command"]), _pct(r["zero_aware_held_out"]),
                  f"{r['aware_seconds']:.2f}", f"{r['demonstrator_rps']:.2f}",
                  f"{r['aware_rps']:.2f}", f"{r['aware_finish']:.2f}", "yes" if r["aware_warnings"] else "no",
-                 f"{r['uniform_rps']:.2f}", f"{r['uniform_finish']:.2f}"]
+                 _num(r["uniform_rps"]), _num(r["uniform_finish"])]
                 for r in rows]
     meets = [r for r in rows if r["aware_finish"] >= TARGET_FINISH and r["aware_rps"] >= r["demonstrator_rps"]]
     lines = [
@@ -212,7 +224,9 @@ def _report(rows: list[dict], learner: str, episodes: int, expert: dict, load_be
         f"demonstrations; learner `{learner}` (the `apprentice race` default), {episodes} MuJoCo episodes per "
         f"learned table and for the demonstrator (seeds 0-{episodes - 1}). Zero = share of demonstrated transitions with probability "
         "0 under the assigned action. 'aware' = the demonstration-aware model with inferred actions (the race default); "
-        "'uniform' = the uniform estimate with the command mapping. Finish/reward columns: mean reward per step / "
+        "'uniform' = the uniform estimate with the command mapping ("
+        + (f"learned at n in {list(UNIFORM_AT)}" if UNIFORM_AT else "not learned in this run, to halve its cost on a "
+           "shared machine; its earlier figures are in git history") + "). Finish/reward columns: mean reward per step / "
         "mean finish rate (seeds meeting both parts of the target).",
         "",
         markdown_table(["demos", "seeds", "zero, uniform", "zero, uniform (every action)", "inferred = command",

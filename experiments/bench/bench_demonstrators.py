@@ -3,8 +3,7 @@ well as the demonstrator, or say that it did not?
 
 Demonstrators, each finishing every one of its own episodes: the three driving styles'
 ``PlanTracker`` drivers (``apprentice drive --controller style:NAME``, written for the style
-experiments, not for this check), a slow continuous
-centerline driver (half the speed limit), and two drivers written only for this check
+experiments, not for this check) and two drivers written only for this check
 (:mod:`experiments.unusual_drivers`): the continuous centerline driver with Gaussian noise
 on its commands and a zig-zag driver weaving across its path.
 
@@ -47,8 +46,6 @@ def demonstrators(track_name: str = "racetrack-1"):
         env, ctl, meta = style_controller(sim.RacetrackEnv(track_name), style)
         out.append((f"style:{style} (PlanTracker)", env, ctl, meta))
     cenv = sim.RacetrackEnv(track_name, action_mode="continuous")
-    out.append(("centerline, continuous, speed 0.5", cenv, CenterlineDriver(cenv.track, speed_limit=0.5, continuous=True),
-                {"controller": "CenterlineDriver", "speed_limit": 0.5}))
     out.append(("noisy centerline (sigma 0.3)", cenv, NoisyDriver(CenterlineDriver(cenv.track, continuous=True), sigma=0.3),
                 {"controller": "NoisyDriver", "sigma": 0.3}))
     out.append(("zig-zag (amplitude 0.6, period 2)", cenv, ZigZagDriver(cenv.track),

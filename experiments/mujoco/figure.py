@@ -369,22 +369,6 @@ def reproduce(args: argparse.Namespace) -> int:
     # Estimate (or load) once, before the workers: they load it from the shared cache.
     _, _, _, model_report, _ = _setup(args.track, args.samples, executor if executor.parallel else None)
     groups = [(args.track, args.samples, s, n, n_max, episodes, keys) for s in range(seeds) for n in range(1, n_max + 1)]
-    rows: list[dict] = []
-
-    def progress(i: int) -> None:
-        print(f"\rmujoco: {i}/{len(groups)} (seed, n) groups, {time.perf_counter() - t0:.0f} s", end="",
-              file=sys.stderr, flush=True)
-
-    finished = [0]
-
-    def done(i: int, out: list[dict]) -> None:
-        finished[0] += 1
-        progress(finished[0])
-
-    for out in executor.map(_group, groups, done):  # rows in group order, whatever finished first
-        rows.extend(out)
-    print(file=sys.stderr)
-    rows.append(_expert_row(args.track, args.samples, max(episodes, 20)))
     command = "apprentice reproduce mujoco" + (" --quick" if args.quick else "")
     for flag, key, value in (("--seeds", "seeds", seeds), ("--max-trajectories", "max_trajectories", n_max),
                              ("--episodes", "episodes", episodes)):
@@ -396,11 +380,36 @@ def reproduce(args: argparse.Namespace) -> int:
         command += " --methods " + " ".join(keys)
     command += backend_flags(args)
     line = stamp(command)
-    setup = (f"Setup: {args.track}; {seeds} seed(s); n = 1..{n_max} demonstrations of {DEMO_LENGTH.get(args.track, 20)} "
-             f"steps; {episodes} MuJoCo episodes per learned policy; model {args.samples} rollouts per pair; "
-             f"wall time {time.perf_counter() - t0:.0f} s on {executor.describe()}.")
+    expert = _expert_row(args.track, args.samples, max(episodes, 20))
+
+    def setup_line() -> str:
+        return (f"Setup: {args.track}; {seeds} seed(s); n = 1..{n_max} demonstrations of "
+                f"{DEMO_LENGTH.get(args.track, 20)} steps; {episodes} MuJoCo episodes per learned policy; model "
+                f"{args.samples} rollouts per pair; wall time {time.perf_counter() - t0:.0f} s on {executor.describe()}.")
+
+    finished: dict[int, list[dict]] = {}
+    partial = args.out / PARTIAL
+
+    def done(i: int, out: list[dict]) -> None:
+        # every finished group is kept on disk (atomically), so a run stopped early can still be
+        # rendered, labelled partial, with --from-csv
+        finished[i] = out
+        print(f"\rmujoco: {len(finished)}/{len(groups)} (seed, n) groups, {time.perf_counter() - t0:.0f} s", end="",
+              file=sys.stderr, flush=True)
+        if len(finished) < len(groups):
+            got = [r for k in sorted(finished) for r in finished[k]] + [expert]
+            atomic_write_text(partial, to_csv(got, line + "\n# " + setup_line() + f"\n# {PARTIAL_MARK} "
+                                              f"{len(finished)} of the command's {len(groups)} (seed, n) groups finished"))
+
+    rows: list[dict] = []
+    for out in executor.map(_group, groups, done):  # rows in group order, whatever finished first
+        rows.extend(out)
+    print(file=sys.stderr)
+    rows.append(expert)
+    setup = setup_line()
     # the setup line rides in the CSV header, so --from-csv can render the same report
     atomic_write_text(args.out / "mujoco.csv", to_csv(rows, line + "\n# " + setup))
+    partial.unlink(missing_ok=True)
     print(f"wrote {args.out / 'mujoco.csv'}")
     return _write_report(rows, args.track, args.samples, line, setup, args.out, keys)
 
@@ -430,6 +439,8 @@ def _write_report(rows: list[dict], track: str, samples: int, line: str, setup: 
 
 
 INT_FIELDS = ("seed", "n_trajectories")
+PARTIAL = "mujoco.partial.csv"  # the finished groups of a run still going (removed when it ends)
+PARTIAL_MARK = "Partial run:"
 TEXT_FIELDS = ("track", "method", "label", "weights")
 
 
@@ -481,6 +492,11 @@ def render(args: argparse.Namespace) -> int:
                  "episodes per policy and wall time as in the command above (not recorded in the CSV).")
     import datetime as _dt
 
+    note = next((h for h in header if h.startswith(PARTIAL_MARK)), None)
+    if note:
+        seeds_done = sorted({r["seed"] for r in rows if r["method"] != "expert"})
+        setup += (f" **{note} before the run was stopped; the tables below hold seeds "
+                  f"{', '.join(str(x) for x in seeds_done)}, not the command's full grid.**")
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     line += f" _Report rendered from its CSV by `apprentice reproduce mujoco --from-csv {path}` on {now}._"
     keys = {r["method"] for r in rows}
