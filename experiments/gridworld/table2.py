@@ -19,6 +19,7 @@ from experiments.gridworld.records import RunSpec
 from experiments import registry
 from experiments.output import atomic_write_text, markdown_table, stamp
 from learning.domains import gridworld
+from learning.margin import RHO_PATH
 
 N_TRAJECTORIES = 10
 METHODS = ("expert", *(e.key for e in registry.TABLE2))
@@ -116,6 +117,9 @@ def report(records: list[dict], command: str) -> str:
         if k != (24, 576) and BOOT_MMP in fr:
             checks.append((f"{k[0]}x{k[0]}/{k[1]}", "bootstrapped MMP >= 0.95 expert", fr[BOOT_MMP] >= 0.95,
                            f"{fr[BOOT_MMP]:.3f}"))
+        if BOOT_MMP in fr:
+            checks.append((f"{k[0]}x{k[0]}/{k[1]}", "bootstrapped MMP >= 0.99 expert (learners' target)",
+                           fr[BOOT_MMP] >= 0.99, f"{fr[BOOT_MMP]:.3f}"))
         if MC_MMP in fr and MC_LPAL in fr:
             far = max(fr[MC_MMP], fr[MC_LPAL]) <= 0.6
             checks.append((f"{k[0]}x{k[0]}/{k[1]}", "Monte Carlo MMP and LPAL far below (<= 0.6 of the expert)", far,
@@ -149,12 +153,22 @@ def report(records: list[dict], command: str) -> str:
         "measured in `docs/benchmarks.md`.\n",
         markdown_table(["size", "regions", *METHODS[1:]], times) + "\n",
         "## Where ours differ from the paper, and why\n",
-        DIFFERENCES,
+        _differences(groups),
     ]
     return "\n".join(parts)
 
 
-DIFFERENCES = """\
+def _differences(groups) -> str:
+    """The section on where ours differ from the paper, its ranges read from this run."""
+    def span(method, key="exact", frac=True):
+        vals = []
+        for k in groups:
+            if method in groups[k]:
+                v = groups[k][method][key].mean()
+                vals.append(v / groups[k]["expert"]["exact"].mean() if frac else v)
+        return f"{min(vals):.2f}-{max(vals):.2f}" if vals else "n/a"
+
+    return f"""\
 - **Reward draws.** The paper does not give its draws; ours are seeds 0..N-1 of
   `learning.domains.gridworld`, so the expert's own value differs row by row. Compare
   fractions of the expert, not raw values. The paper's Table 2 also disagrees with its own
@@ -164,14 +178,13 @@ DIFFERENCES = """\
   the demonstrated actions win by the margin l, and the exact policy iteration with the
   demonstrated states fixed (G_piE) gives a consistent subgradient; we see no collapse, and
   we do not know what in the paper's solver produced it.
-- **Monte Carlo MMP** does not fail here (0.97-1.00 of the expert against the paper's
+- **Monte Carlo MMP** does not fail here ({span(MC_MMP)} of the expert against the paper's
   0-0.1): not reproduced, by design. Eq. 13's counts (discounted from t = 1, finite horizon
   50) sum to about 39.5 while every occupancy sums to 100 (section 3.4); learning.mmp's
   default rescales them to the occupancy's mass (``expert_scale="occupancy"``) before the
-  loss of Eq. 8 compares them. With Eq. 13 as written and the paper's subgradient
-  (``optimizer="subgradient"``) it stayed at 0.04-0.57 of the expert in the previous run
-  of this table, far below the bootstrapped variant as in the paper.
-- **Monte Carlo LPAL** earns 0.34-0.56 of the expert where the paper reports 0.03-0.08.
+  loss of Eq. 8 compares them; Eq. 13 as written with the paper's subgradient remains
+  available (``expert_scale="none", optimizer="subgradient"``).
+- **Monte Carlo LPAL** earns {span(MC_LPAL)} of the expert where the paper reports 0.03-0.08.
   With only 10 x 50 steps, Eq. 13's counts sum to about 39.5 while every occupancy sums
   to 100, so the LP of Eq. 11 can beat v_hat on every region the expert visited and its
   policy (Eq. 12) spends much of its time there; that is worth a fair share of the expert's
@@ -183,8 +196,9 @@ DIFFERENCES = """\
   exact policy iteration with sparse LU solves instead of the paper's LP solves of the
   planning problems; the k planning problems of bootstrapped LPAL are solved in one batched
   policy iteration. The MMP columns are those of learning's default optimiser, which follows
-  a path of seven regularisers with cutting planes (1-66 s here, on a shared machine); the
-  paper's subgradient (``optimizer="subgradient"``) took 0.02-0.6 s per run on these rows.
+  a path of up to {len(RHO_PATH)} regularisers with cutting planes (bootstrapped MMP
+  {span(BOOT_MMP, "seconds", frac=False)} s per run here, wall clock on a possibly shared
+  machine); the paper's subgradient is ``optimizer="subgradient"``.
 - **MMP settings**: learning's defaults (``learning.margin``: the regularised loss of Eqs.
   8 / 17 by cutting planes and DCA, features scaled by the largest per-step frequency a
   policy reaches, rho chosen by agreement with the demonstrated actions, deviation cost
