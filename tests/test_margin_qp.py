@@ -1,6 +1,6 @@
 """The cutting-plane QP of learning.margin on an ill-conditioned case (rho = 1e-6, 8 cuts on 3
-stalls the dual at InsufficientProgress with Clarabel's defaults: it is still solved, to
-its optimum (strong duality, no better point nearby)."""
+features) whose dual stalls at InsufficientProgress with Clarabel's defaults: it is still
+solved, to its optimum (strong duality, no better point nearby)."""
 
 from __future__ import annotations
 
