@@ -161,7 +161,7 @@ def plot(rows: list[dict], track: str) -> bytes:
 
     summary = summarise(rows)
     expert = next(r for r in rows if r["method"] == "expert")
-    fig, axes = plt.subplots(1, 4, figsize=(18, 4.2))
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4.6))
     for ax, metric in zip(axes, METRICS):
         for key, label in ((e.key, e.label) for e in METHODS):
             ns = sorted(n for (m, n) in summary if m == key)
@@ -180,8 +180,10 @@ def plot(rows: list[dict], track: str) -> bytes:
     from matplotlib.patches import Patch
 
     handles, labels = axes[0].get_legend_handles_labels()
-    axes[0].legend(handles + [Patch(color="grey", alpha=0.3)], labels + [BAND], fontsize=8)
-    fig.tight_layout()
+    # below the panels, where it hides no line
+    fig.legend(handles + [Patch(color="grey", alpha=0.3)], labels + [BAND], loc="lower center",
+               ncol=len(handles) + 1, fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
