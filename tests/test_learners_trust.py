@@ -165,3 +165,21 @@ def test_dca_starts_cover_each_feature_direction():
     # every start is a subgradient of V_E at 0: the counts of a policy following the demonstrations
     for v, c in starts:
         assert v.shape == (d.mdp.n_features,) and c == 0.0 and np.all(v >= -1e-12)
+
+
+def test_demonstration_check_flags_a_table_below_its_demonstrations():
+    from types import SimpleNamespace as T
+
+    from experiments.mujoco.job import demonstration_check
+
+    demos = [T(finished=True, total_reward=5 * 39 + 200, steps=40)]  # 9.875 per step
+    fast = [T(finished=True, total_reward=5 * 24 + 200, steps=25 + i % 2) for i in range(20)]
+    slow = [T(finished=True, total_reward=5 * 79 + 200, steps=80 + i % 3) for i in range(20)]
+    assert demonstration_check(fast, demos) == []
+    (reason,) = demonstration_check(slow, demos)
+    assert "below the 9.88 of its 1 demonstration(s)" in reason
+    # within the episode noise: no warning
+    noisy = [T(finished=True, total_reward=5 * (s - 1) + 200, steps=s) for s in (32, 50) * 10]  # 9.76 per step
+    assert demonstration_check(noisy, [T(finished=True, total_reward=5 * 39 + 200, steps=40)]) == []
+    # demonstrations that did not finish are no demonstrator's figures
+    assert demonstration_check(slow, [T(finished=False, total_reward=1000, steps=200)]) == []

@@ -295,7 +295,8 @@ def run_race(cfg: RaceConfig, console=None, command: str = "apprentice race") ->
                     st.advance()
             for run in runs[1:]:  # the race's own checks, before the table goes into the recording
                 block = results[run.slot]
-                block["trust_warnings"] = block.get("trust_warnings", []) + race_check(block, results["expert"])
+                block["trust_warnings"] = (block.get("trust_warnings", []) + race_check(block, results["expert"])
+                                           + demonstration_check(run.episodes, shown.trajectories))
             _record_results(recorder, results, runs, domain)
             recorder.close()
         except BaseException:
@@ -332,6 +333,30 @@ def race_check(learned: dict, expert: dict) -> list[str]:
         out.append(f"it earns {learned['reward_per_step']:.2f} reward per step, below {RACE_REWARD_SHARE:.0%} of "
                    f"the expert's {expert['reward_per_step']:.2f}")
     return out
+
+
+# How many standard errors of the episode noise a learned table may fall below the
+# demonstrations' reward per step before the race says so.
+RACE_NOISE_Z = 2.0
+
+
+def demonstration_check(episodes: list, demonstrations: list) -> list[str]:
+    """Why a learned table's MuJoCo run is not to be trusted, measured against the demonstrations
+    themselves: it earns less per step than they did, beyond episode noise (two standard errors
+    of the difference, from the per-episode spread of both). Only when every demonstration is a
+    whole episode that finished (a demonstrator's own figures); otherwise nothing to compare."""
+    if not episodes or not demonstrations or not all(t.finished for t in demonstrations):
+        return []
+    per_episode = [np.array([t.total_reward / max(t.steps, 1) for t in ts]) for ts in (episodes, demonstrations)]
+    residuals = np.concatenate([x - x.mean() for x in per_episode])
+    spread = float(np.sqrt(np.sum(residuals ** 2) / max(residuals.size - 2, 1)))
+    tolerance = RACE_NOISE_Z * spread * float(np.sqrt(sum(1.0 / x.size for x in per_episode)))
+    learned, shown = (sum(t.total_reward for t in ts) / max(sum(t.steps for t in ts), 1)
+                      for ts in (episodes, demonstrations))
+    if learned >= shown - tolerance:
+        return []
+    return [f"it earns {learned:.2f} reward per step, below the {shown:.2f} of its {len(demonstrations)} "
+            f"demonstration(s) by more than the episode noise ({tolerance:.2f})"]
 
 
 def _estimate(cfg: RaceConfig, env, stages: Stages):
