@@ -26,8 +26,8 @@ def test_targets_name_each_n_that_misses_and_zero_weight_runs():
     rows += [_row(boot, 0, 2, 1.0, 11.9), _row(boot, 1, 2, 0.0, 1.0, "0 0 0")]  # n = 2: one seed stands still
     rows.append(_expert())
     text = "\n".join(figure._targets(figure.summarise(rows), rows[-1], rows))
-    assert "| 1 | 1.000 | 1.00 | met | 0.992 | met |" in text
-    assert "| 2 | 0.500 | 0.00 | NOT met | 0.537 | NOT met |" in text
+    assert "| 1 | 2 | 1.000 | 1.00 | met | 0.992 | met |" in text
+    assert "| 2 | 2 | 0.500 | 0.00 | NOT met | 0.537 | NOT met |" in text
     assert "NOT met at n = 2." in text
     assert "n = 2 (6.45 per step) not below n = 1 (11.90): NOT met" in text
     assert "No run with w = 0: NOT met (1 of 4 runs)" in text

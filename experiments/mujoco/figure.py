@@ -267,7 +267,7 @@ def _targets(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
         ok_f, ok_r = finish >= TARGET_FINISH, ratio >= TARGET_RATIO
         if not (ok_f and ok_r):
             missed.append(n)
-        table.append([str(n), f"{finish:.3f}", f"{worst:.2f}", "met" if ok_f else "NOT met",
+        table.append([str(n), str(len(runs)), f"{finish:.3f}", f"{worst:.2f}", "met" if ok_f else "NOT met",
                       f"{ratio:.3f}", "met" if ok_r else "NOT met"])
     from experiments.output import markdown_table
 
@@ -278,7 +278,7 @@ def _targets(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
         "## Targets (bootstrapped MMP, the learners' default)", "",
         f"Finish rate >= {TARGET_FINISH} (mean over seeds) and >= {TARGET_RATIO} of the expert's reward per step at "
         f"every n; n = {ns[-1]} not below n = {ns[0]}; no run with w = 0.", "",
-        markdown_table(["n", "finish rate (mean)", "worst seed", f">= {TARGET_FINISH}", "/ expert",
+        markdown_table(["n", "seeds", "finish rate (mean)", "worst seed's", f">= {TARGET_FINISH}", "/ expert",
                         f">= {TARGET_RATIO}"], table), "",
         "* Every n: " + ("met." if not missed else "NOT met at n = " + ", ".join(str(n) for n in missed) + "."),
     ]
@@ -318,6 +318,9 @@ def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = 
                    "paper's LPAL failure does not carry over. Not isolated; one candidate: the MuJoCo expert touches "
                    f"walls on {expert['wall_contacts_per_step']:.0%} of its steps, so the demonstrated off-road count "
                    "is high and beating it on every feature does not require hitting walls.")
+    elif (MC_LPAL, 1) in summary:
+        out.append(f"* Monte Carlo LPAL fails here too ({ratio(MC_LPAL, 1):.2f} of the expert at n = 1, finish rate "
+                   f"{summary[(MC_LPAL, 1)]['finish_rate'][0]:.2f}).")
     for key, label in ((BOOT_MMP, "Bootstrapped MMP"), (MC_MMP, "Monte Carlo MMP")):
         seq = [ratio(key, n) for n in ns if (key, n) in summary]
         if len(seq) > 1:
