@@ -129,35 +129,52 @@ def _two_axis_share(P, steps, disc) -> float:
     return float(np.mean(np.all(before != after, axis=1)))
 
 
+JOBS = 2  # worker processes over the (seed, n) cases
+_STATE: dict = {}
+
+
+def _setup(episodes: int):
+    """The envs, driver, uniform estimate, discretiser, learner and expert figures of a process."""
+    if episodes not in _STATE:
+        import abstraction
+        import sim
+        from experiments.mujoco.job import RaceConfig
+        from experiments.registry import method
+        from sim.controllers import CenterlineDriver
+
+        env = sim.RacetrackEnv("racetrack-1")
+        cenv = sim.RacetrackEnv("racetrack-1", action_mode="continuous")
+        _, report = abstraction.estimate_model(env, samples=20, seed=0, jobs=1)
+        disc = abstraction.Discretizer.for_env(env)
+        _STATE[episodes] = (env, cenv, CenterlineDriver(cenv.track, continuous=True), report, disc,
+                            method(RaceConfig().method), _expert(env, report.domain, disc, episodes))
+    return _STATE[episodes]
+
+
+def _task(args: tuple[int, int, int]) -> dict:
+    seed, n, episodes = args
+    env, cenv, driver, report, disc, learner, expert = _setup(episodes)
+    return _case(env, cenv, driver, report.domain, report, disc, learner, seed, n, episodes, expert)
+
+
 def run(quick: bool = False) -> str:
-    import abstraction
-    import sim
-    from experiments.output import markdown_table
     from experiments.mujoco.job import RaceConfig
-    from experiments.registry import method
-    from sim.controllers import CenterlineDriver
+    from sim.executor import Executor
 
     seeds, episodes = (SEEDS[:2], 5) if quick else (SEEDS, EPISODES)
     load_before = os.getloadavg()[0]
-    env = sim.RacetrackEnv("racetrack-1")
-    cenv = sim.RacetrackEnv("racetrack-1", action_mode="continuous")
-    driver = CenterlineDriver(cenv.track, continuous=True)
-    _, report = abstraction.estimate_model(env, samples=20, seed=0, jobs=1)
-    disc = abstraction.Discretizer.for_env(env)
-    default = RaceConfig().method
-    learner = method(default)
-    expert = _expert(env, report.domain, disc, episodes)
-    rows = []
-    for n in DEMOS:
-        for seed in seeds:
-            rows.append(_case(env, cenv, driver, report.domain, report, disc, learner, seed, n, episodes, expert))
-            print(f"  seed {seed} n={n}: zero {rows[-1]['zero_aware']:.3f} held-out {rows[-1]['zero_aware_held_out']:.3f}"
-                  f" aware {rows[-1]['aware_rps']:.2f}/{rows[-1]['aware_finish']:.2f}"
-                  f" ({len(rows[-1]['aware_warnings'])} warning(s))"
-                  f" uniform {_num(rows[-1]['uniform_rps'])}/{_num(rows[-1]['uniform_finish'])}", flush=True)
-    env.close()
-    cenv.close()
-    return _report(rows, default, episodes, expert, load_before, os.getloadavg()[0])
+    expert = _setup(episodes)[-1]
+
+    def done(i: int, row: dict) -> None:
+        print(f"  seed {row['seed']} n={row['n']}: zero {row['zero_aware']:.3f} held-out {row['zero_aware_held_out']:.3f}"
+              f" aware {row['aware_rps']:.2f}/{row['aware_finish']:.2f} ({len(row['aware_warnings'])} warning(s))"
+              f" uniform {_num(row['uniform_rps'])}/{_num(row['uniform_finish'])}", flush=True)
+
+    tasks = [(seed, n, episodes) for n in DEMOS for seed in seeds]
+    rows = Executor(jobs=JOBS).map(_task, tasks, done)
+    for env in _STATE.pop(episodes)[:2]:
+        env.close()
+    return _report(rows, RaceConfig().method, episodes, expert, load_before, os.getloadavg()[0])
 
 
 def _num(x: float) -> str:
