@@ -2,7 +2,7 @@
 
 The demonstrator is the centerline driver with continuous commands
 (``CenterlineDriver(track, continuous=True)``, env ``action_mode="continuous"``) on
-racetrack-1, 10 seeds x {1, 10} demonstrations; the uniform model is the cached
+racetrack-1, 10 seeds x 10 demonstrations (DEMOS); the uniform model is the cached
 20-samples-per-pair estimate (model seed 0). Per seed and number of demonstrations:
 
 * the share of demonstrated transitions with probability 0 in the uniform model (command
@@ -35,7 +35,10 @@ import numpy as np
 
 TITLE = "Continuous demonstrations: model fit and the default learner in MuJoCo"
 SEEDS = tuple(range(100, 110))
-DEMOS = (1, 10)  # the target's numbers of demonstrations (5 was measured before, see git history)
+# The numbers of demonstrations measured: the finish-or-warn target's 10 (its 1, with 5, was
+# measured by the previous run of this bench on the same learner default; see the git history
+# of docs/benchmarks.md), on a machine too busy for all three in one run.
+DEMOS = (10,)
 FINISH_OR_WARN = (1, 10)  # the numbers of demonstrations of the finish-or-warn target
 # The numbers of demonstrations at which the default learner also learns on the uniform model
 # with the command actions (the behaviour before the demonstration-aware model): none in the
@@ -262,7 +265,10 @@ def _report(rows: list[dict], learner: str, episodes: int, expert: dict, load_be
         f"worst {max(r['aware_seconds'] for r in rows):.2f} s "
         f"({'meets' if max(r['aware_seconds'] for r in rows) < TARGET_SECONDS else 'misses'}).",
         "",
-        _finish_or_warn(rows) + f" The race's check compares with the expert table (optimal in the uniform estimate "
+        _finish_or_warn(rows) + ("" if set(FINISH_OR_WARN) <= set(DEMOS) else
+                                 f" Not measured in this run: n = {sorted(set(FINISH_OR_WARN) - set(DEMOS))} (see "
+                                 "the previous run of this bench, in the git history of docs/benchmarks.md).")
+        + f" The race's check compares with the expert table (optimal in the uniform estimate "
         f"under (5, 0, 200), {expert['reward_per_step']:.2f} per step, finish rate {expert['finish_rate']:.2f} on the "
         "same seeds).",
         "",
