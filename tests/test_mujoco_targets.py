@@ -110,3 +110,12 @@ def test_unusual_drivers_finish_and_repeat_with_the_seed():
         NoisyDriver(None, sigma=-1)
     with pytest.raises(ValueError, match="period"):
         ZigZagDriver(env.track, period=0)
+
+
+def test_paired_difference_between_n_has_a_t_interval():
+    boot = figure.BOOT_MMP
+    rows = [_row(boot, s, n, 1.0, 12.0 + (0.1 * s if n == 10 else 0.0)) for s in range(4) for n in (1, 10)]
+    text = figure._paired(rows, 1, 10)
+    # differences 0, 0.1, 0.2, 0.3: mean 0.15, sd 0.129, t(0.975, 3) = 3.182 -> half width 0.205
+    assert "paired over 4 seeds: +0.15 per step, 95 % interval [-0.06, +0.36] (includes 0)" in text
+    assert figure._paired(rows[:2], 1, 10) == ""

@@ -284,7 +284,8 @@ def _targets(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
     ]
     if len(ns) > 1:
         lines.append(f"* n = {ns[-1]} ({last:.2f} per step) not below n = {ns[0]} ({first:.2f}): "
-                     + ("met." if last >= first else f"NOT met ({last - first:+.2f} per step)."))
+                     + ("met" if last >= first else f"NOT met ({last - first:+.2f} per step)")
+                     + _paired(rows, ns[0], ns[-1]) + ".")
     lines += [f"* No run with w = 0: " + ("met" if not zero else "NOT met") + f" ({len(zero)} of {len(runs)} runs).", ""]
     return lines
 
@@ -338,13 +339,37 @@ def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = 
         if runs:
             fails = [r for r in runs if r["finish_rate"] < 0.5]
             both = sum(1 for r in fails if r in stuck)
-            if not both:
-                out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
-                           "none of them returned w = 0.")
-                continue
-            out.append(f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
-                       f"{both} of them returned w = 0, whose greedy policy stands still.")
+            text = (f"* {label}: {len(fails)} of {len(runs)} runs finish less than half their episodes; "
+                    + (f"{both} of them returned w = 0, whose greedy policy stands still" if both else
+                       "none of them returned w = 0"))
+            walls = [r for r in fails if r not in stuck and _prefers_walls(r)]
+            if walls:
+                text += (f"; {len(walls)} learned a larger weight on off-road steps than on on-road steps, so "
+                         "their tables seek wall contacts")
+            out.append(text + ".")
     return out
+
+
+def _paired(rows: list[dict], n0: int, n1: int) -> str:
+    """Bootstrapped MMP's per-seed paired difference in reward per step, n1 minus n0, with a 95 %
+    t interval (empty with fewer than two seeds at both)."""
+    from scipy import stats
+
+    at = {n: {r["seed"]: r["reward_per_step"] for r in rows if r["method"] == BOOT_MMP and r["n_trajectories"] == n}
+          for n in (n0, n1)}
+    seeds = sorted(set(at[n0]) & set(at[n1]))
+    if len(seeds) < 2:
+        return ""
+    d = np.array([at[n1][s] - at[n0][s] for s in seeds])
+    half = float(stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / np.sqrt(d.size))
+    return (f"; paired over {d.size} seeds: {d.mean():+.2f} per step, 95 % interval [{d.mean() - half:+.2f}, "
+            f"{d.mean() + half:+.2f}]" + (" (includes 0)" if d.mean() - half <= 0 <= d.mean() + half else ""))
+
+
+def _prefers_walls(r: dict) -> bool:
+    """Whether a run's learned weights (on-road, off-road, finish) put off-road above on-road."""
+    w = [float(x) for x in str(r["weights"]).split()]
+    return len(w) >= 2 and w[1] > w[0]
 
 
 def reproduce(args: argparse.Namespace) -> int:
