@@ -37,7 +37,7 @@ def test_targets_met_when_every_n_finishes_near_the_expert():
     boot = figure.BOOT_MMP
     rows = [_row(boot, s, n, 1.0, 11.5 + 0.1 * n) for s in range(3) for n in (1, 2, 3)] + [_expert()]
     text = "\n".join(figure._targets(figure.summarise(rows), rows[-1], rows))
-    assert "* Every n: met." in text and "not below n = 1 (11.60): met." in text and "(0 of 9 runs)" in text
+    assert "* Every n: met." in text and "not below n = 1 (11.60): met;" in text and "(0 of 9 runs)" in text
 
 
 def test_read_rows_rejects_a_file_that_is_not_a_mujoco_csv(tmp_path):
