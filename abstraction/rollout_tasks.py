@@ -113,6 +113,14 @@ def _built(spec: ModelSpec):
     return _BUILT[key][1:]
 
 
+def prepare(spec: ModelSpec) -> int:
+    """Build this process's physics and discretiser for ``spec`` now, as its first chunk would
+    (kept for the later chunks); returns the process id. Lets a benchmark start every worker
+    in the same state before it times them."""
+    _built(spec)
+    return os.getpid()
+
+
 def run_chunk(task: RolloutTask) -> ChunkResult:
     """The rollouts of one chunk (a top-level function, so any backend can pickle it)."""
     from sim import step_batch

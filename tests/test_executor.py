@@ -72,6 +72,26 @@ def test_the_estimate_is_the_same_here_threaded_and_in_a_pool(tiny_env, monkeypa
         assert (mdp1.T != mdp2.T).nnz == 0
 
 
+def test_a_prepared_worker_rolls_out_with_its_own_rebuild_as_the_driver_does(tiny_env, monkeypatch):
+    import os
+
+    disc = abstraction.Discretizer.for_env(tiny_env)
+    spec = rollout_tasks.ModelSpec.of(tiny_env, disc)
+    rows = np.repeat(np.arange(40) * 9 + 4, 5)  # pairs s * 9 + 4 (no acceleration), 5 rollouts each
+    task = rollout_tasks.RolloutTask(spec, rows, 3, (0, 0), 1)
+    monkeypatch.setattr(rollout_tasks, "_BUILT", {})
+    rollout_tasks.register(spec, tiny_env.unwrapped.physics, disc)
+    driver = rollout_tasks.run_chunk(task)
+    monkeypatch.setattr(rollout_tasks, "_BUILT", {})  # as in a fresh worker process
+    assert rollout_tasks.prepare(spec) == os.getpid()
+    (_, physics, _), = rollout_tasks._BUILT.values()
+    assert physics is not tiny_env.unwrapped.physics
+    worker = rollout_tasks.run_chunk(task)
+    assert rollout_tasks._BUILT[rollout_tasks._spec_key(spec)][1] is physics  # kept, not rebuilt
+    np.testing.assert_array_equal(worker.codes, driver.codes)
+    np.testing.assert_array_equal(worker.tallies, driver.tallies)
+
+
 def test_the_draws_depend_on_the_seed(tiny_env):
     _, a = _estimate(tiny_env)
     _, b = abstraction.estimate_model(tiny_env, samples=3, seed=6, cache_dir=None, holdout_pairs=0)
