@@ -75,18 +75,31 @@ class ModelSpec:
 
 @dataclass(frozen=True)
 class RolloutTask:
-    """One chunk: ``rows`` (pair index ``s * A + a`` per rollout), its seed, step_batch threads."""
+    """One chunk, its seed and its step_batch threads. The chunk's rollouts are the pair indices
+    ``s * A + a`` of ``rows``, each repeated ``repeat`` times, from position ``offset`` on,
+    ``count`` of them (default: to the end): a chunk of the pair order ``np.repeat(rows, n)``
+    travels as its few distinct pairs instead of one index per rollout."""
 
     spec: ModelSpec
     rows: np.ndarray
     entropy: int
     spawn_key: tuple[int, int]
     threads: int | None
+    repeat: int = 1
+    offset: int = 0
+    count: int | None = None
+
+    def pair_rows(self) -> np.ndarray:
+        """The pair index of each rollout of the chunk (int64)."""
+        rows = np.repeat(np.asarray(self.rows, dtype=np.int64), self.repeat)[self.offset:]
+        return rows if self.count is None else rows[:self.count]
 
 
 @dataclass
 class ChunkResult:
-    """Per rollout the outcome code; per success group the (rollouts, successes, unchanged) tallies."""
+    """Per rollout the outcome code (in the smallest unsigned dtype that holds 2S, to keep the
+    result small on its way back to the driver); per success group the (rollouts, successes,
+    unchanged) tallies."""
 
     codes: np.ndarray
     tallies: np.ndarray  # (len(SUCCESS_GROUPS), 3) int64
@@ -127,7 +140,7 @@ def run_chunk(task: RolloutTask) -> ChunkResult:
 
     physics, disc = _built(task.spec)
     rng = np.random.default_rng(np.random.SeedSequence(task.entropy, spawn_key=task.spawn_key))
-    rows = np.asarray(task.rows, dtype=np.int64)
+    rows = task.pair_rows()
     starts = disc.sample(rows // N_ACTIONS, rng)
     actions = rows % N_ACTIONS
     out = step_batch(physics, starts, actions, seed=rng, nthread=task.threads)
@@ -135,7 +148,7 @@ def run_chunk(task: RolloutTask) -> ChunkResult:
     # A finishing rollout may end anywhere past the line; its next state is the restart.
     ns = np.zeros(rows.size, dtype=np.int64)
     ns[~fin] = disc.states_of(out.next_states[~fin])
-    codes = outcome_codes(ns, wall, fin, disc.n_states)
+    codes = outcome_codes(ns, wall, fin, disc.n_states).astype(np.min_scalar_type(2 * disc.n_states))
     return ChunkResult(codes, success_tallies(starts, actions, out.next_states, wall, fin))
 
 
@@ -175,6 +188,15 @@ def success_rates(tallies: np.ndarray) -> dict[str, dict[str, float]]:
     return out
 
 
+def _chunk_task(spec: ModelSpec, rows: np.ndarray, n: int, lo: int, count: int, entropy: int,
+                spawn_key: tuple[int, int], threads: int | None) -> RolloutTask:
+    """The task of rollouts ``lo .. lo + count`` of ``np.repeat(rows, n)``, carrying only the pairs it touches."""
+    first, last = lo // n, -(-(lo + count) // n)
+    pairs = rows[first:last]
+    pairs = pairs.astype(np.min_scalar_type(int(pairs.max(initial=0))))  # a copy, and small to ship
+    return RolloutTask(spec, pairs, entropy, spawn_key, threads, repeat=n, offset=lo - first * n, count=count)
+
+
 def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, stream: int,
                  executor: Executor | None = None, threads: int | None = None,
                  progress: Progress | None = None, done: int = 0, total: int | None = None):
@@ -187,10 +209,10 @@ def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, st
     executor = executor or Executor()
     spec = ModelSpec.of(env, disc)
     register(spec, getattr(env, "unwrapped", env).physics, disc)
-    rr = np.repeat(np.asarray(rows, dtype=np.int64), n)
-    bounds = list(range(0, rr.size, CHUNK))
-    tasks = [RolloutTask(spec, rr[lo:lo + CHUNK], int(seed), (int(stream), i),
-                         1 if executor.parallel else threads) for i, lo in enumerate(bounds)]
+    rows = np.asarray(rows, dtype=np.int64)
+    rr = np.repeat(rows, n)
+    tasks = [_chunk_task(spec, rows, n, lo, min(CHUNK, rr.size - lo), int(seed), (int(stream), i),
+                         1 if executor.parallel else threads) for i, lo in enumerate(range(0, rr.size, CHUNK))]
     total = rr.size if total is None else total
     finished = [done]
 
@@ -200,6 +222,6 @@ def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, st
             progress(finished[0], total)
 
     results = executor.map(run_chunk, tasks, on_result)
-    codes = np.concatenate([r.codes for r in results]) if results else np.empty(0, dtype=np.int64)
+    codes = np.concatenate([r.codes for r in results]).astype(np.int64) if results else np.empty(0, dtype=np.int64)
     tallies = sum((r.tallies for r in results), np.zeros((len(SUCCESS_GROUPS), 3), dtype=np.int64))
     return rr, codes, tallies

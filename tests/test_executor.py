@@ -92,6 +92,19 @@ def test_a_prepared_worker_rolls_out_with_its_own_rebuild_as_the_driver_does(tin
     np.testing.assert_array_equal(worker.tallies, driver.tallies)
 
 
+@pytest.mark.parametrize("n, chunk", [(1, 7), (3, 7), (7, 7), (5, 3), (4, 100)])
+def test_chunk_tasks_cover_the_repeated_pair_order_exactly(n, chunk):
+    rows = np.array([2, 3, 5, 8, 13, 21, 34, 55, 89, 144, 70_000])
+    rr = np.repeat(rows, n)
+    tasks = [rollout_tasks._chunk_task(None, rows, n, lo, min(chunk, rr.size - lo), 0, (0, i), 1)
+             for i, lo in enumerate(range(0, rr.size, chunk))]
+    parts = [t.pair_rows() for t in tasks]
+    assert [p.size for p in parts] == [min(chunk, rr.size - lo) for lo in range(0, rr.size, chunk)]
+    np.testing.assert_array_equal(np.concatenate(parts), rr)
+    assert all(p.dtype == np.int64 for p in parts)
+    assert all(t.rows.size <= -(-chunk // n) + 1 for t in tasks)  # the distinct pairs only
+
+
 def test_the_draws_depend_on_the_seed(tiny_env):
     _, a = _estimate(tiny_env)
     _, b = abstraction.estimate_model(tiny_env, samples=3, seed=6, cache_dir=None, holdout_pairs=0)
