@@ -155,9 +155,30 @@ def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: flo
     settings.verbose = False
     sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
     if str(sol.status) not in ("Solved", "AlmostSolved"):
-        raise SolverError(f"MMP cutting-plane QP failed: Clarabel status {sol.status}")
+        # at small rho the dual's Gram matrix / rho can be too ill-conditioned for the
+        # interior point (InsufficientProgress on racetrack Monte Carlo counts); the primal
+        # keeps rho on the diagonal and solves those
+        return _qp_primal(phis, margins, v, c, rho, dual_status=str(sol.status))
     z = np.clip(np.asarray(sol.x), 0.0, None)
     return -(a.T @ z) / rho, z
+
+
+def _qp_primal(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: float, *,
+               dual_status: str) -> tuple[np.ndarray, np.ndarray]:
+    """The QP of :func:`_qp` in its primal (u, xi) form, for the cases its dual does not solve."""
+    m, k = phis.shape
+    # x = (u, xi): minimise 1/2 x'Px + q'x subject to A x <= b
+    P = sp.csc_matrix(sp.diags(np.r_[np.full(k, rho), 0.0]))
+    q = np.r_[np.zeros(k), 1.0]
+    A = sp.csc_matrix(np.vstack([np.hstack([phis - v, -np.ones((m, 1))]), np.r_[np.zeros(k), -1.0][None, :]]))
+    b = np.r_[c - margins, 0.0]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
+        raise SolverError(f"MMP cutting-plane QP failed: Clarabel status {dual_status} (dual), "
+                          f"{sol.status} (primal)")
+    return np.asarray(sol.x[:k]), np.clip(np.asarray(sol.z[:m]), 0.0, None)
 
 
 # Cuts whose dual weight stays below this share for _PRUNE_AFTER QPs in a row are dropped:

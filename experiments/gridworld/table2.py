@@ -16,6 +16,7 @@ import numpy as np
 import learning
 from experiments.gridworld import records as gridworld_records
 from experiments.gridworld.records import RunSpec
+from experiments.gridworld.table2_paired import paired_section
 from experiments import registry
 from experiments.output import atomic_write_text, markdown_table, stamp
 from learning.domains import gridworld
@@ -148,6 +149,7 @@ def report(records: list[dict], command: str) -> str:
         "## The issue's claims on our numbers\n",
         markdown_table(["row", "claim", "holds", "value"], [[r, c, "yes" if h else "NO", v] for r, c, h, v in checks])
         + "\n",
+        paired_section(records),
         "## Learning times in seconds (mean per run; in brackets the paper's Table 4 and its ratio to ours)\n",
         "Wall-clock seconds of this run, which may share the machine with other jobs; the speed targets are "
         "measured in `docs/benchmarks.md`.\n",

@@ -25,7 +25,7 @@ import learning
 import models
 from experiments import registry
 from experiments.output import atomic_write_text, csv_text
-from learning.domains.racetrack import RacetrackDomain, racetrack
+from learning.domains.racetrack import FEATURE_NAMES, RacetrackDomain, racetrack
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH, PAPER_TRIALS, monte_carlo_race_metrics, race_metrics
 from sim.executor import Executor
 
@@ -78,6 +78,20 @@ def demonstrations(track: str, seed: int, n: int):
     """``n`` expert trajectories of the paper's length; the first m of them are the m-trajectory set."""
     d, expert = domain_and_expert(track)
     return learning.sample_trajectories(d.mdp, expert, n, DEMO_LENGTH[track], seed=seed)
+
+
+def demonstrations_without_finish(track: str, seeds: int, n_max: int) -> int:
+    """How many of seeds 0..seeds-1 have a first demonstration (of the ``n_max`` drawn) in which
+    no step can cross the finish (Eq. 13's finish count is 0): from that demonstration alone
+    the expert seems never to finish."""
+    d, _ = domain_and_expert(track)
+    finish = FEATURE_NAMES.index("finish")
+    count = 0
+    for seed in range(seeds):
+        demo = demonstrations(track, seed, n_max)[:1]
+        counts = learning.monte_carlo_feature_expectations(d.mdp, d.mdp.check_demonstrations(demo))
+        count += int(counts[finish] <= 0.0)
+    return count
 
 
 def score(track: str, policy: np.ndarray, seed: int) -> dict:

@@ -1,4 +1,5 @@
-"""Markdown reports of the racetrack experiments: Tables 5 and 6, figures of merit, claims C7/C8."""
+"""Markdown reports of the racetrack experiments: Tables 5 and 6, figures of merit, claims C7/C8
+(C8 with per-seed paired differences)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,9 @@ import numpy as np
 
 from experiments import registry
 from experiments.output import markdown_table
-from experiments.racetrack.figures import FIGURES, METRICS, paper_seconds, summarise
+from experiments.paired import INTERVAL_NOTE, paired
+from experiments.racetrack.figures import (FIGURES, METRICS, TRACKS, demonstrations_without_finish, paper_seconds,
+                                           summarise)
 
 LABELS = {m.key: m.label for figure in FIGURES.values() for m in figure}
 # results keys of the methods this module's claims name
@@ -14,7 +17,8 @@ _KEYS = registry.keys((*registry.FIG5, *registry.FIG7))
 BOOT_MMP, MC_MMP, MC_LPAL, BOOT_LPAL, HOMOMORPHISM, KNN = (_KEYS[m.name] for m in (
     registry.BOOTSTRAPPED_MMP, registry.MMP, registry.LPAL, registry.BOOTSTRAPPED_LPAL,
     registry.SOFT_LOCAL_HOMOMORPHISM, registry.KNN))
-BOOT_MMP_MODEL_START = registry.keys(registry.FIG7_DIAGNOSTIC)[registry.BOOTSTRAPPED_MMP.name]
+BOOT_MMP_MODEL_START, BOOT_LPAL_MODEL_START = (registry.keys(registry.FIG7_DIAGNOSTIC)[m.name] for m in (
+    registry.BOOTSTRAPPED_MMP, registry.BOOTSTRAPPED_LPAL))
 
 
 DIFFERENCES = """\
@@ -38,7 +42,17 @@ DIFFERENCES = """\
   1 / (1 - gamma) = 100, while the Monte Carlo estimate of Eq. 13 from 20-step demonstrations sums to
   gamma + ... + gamma^20 ~ 18 (40 steps: ~33). LPAL's margin min_i (v_i - v_hat_i) is then largest
   for the policy that raises the scarcest count, the finishes, so Monte Carlo LPAL races rather
-  than fails; Monte Carlo MMP's hinge has the same offset, which its tuned step size absorbs.
+  than fails. Monte Carlo MMP's default rescales Eq. 13's counts to the occupancy's mass
+  (`expert_scale="occupancy"`) before its hinge compares them.
+- **Monte Carlo MMP from one short demonstration.** A 20-step demonstration on racetrack 1 often
+  ends before the finish (a lap takes ~21 steps), and then Eq. 13 says the expert never finishes:
+  its rescaled counts are all road and a little off-road. A reward for the finish makes every
+  finishing policy beat that "expert", a reward for the road makes standing still on it do so, so
+  no reward lets the demonstrated actions win by the margin: the loss stays near its value at
+  w = 0, the learned policy takes almost none of the demonstrated actions and the trust report
+  warns (`TrustWarning`). The claims section counts these seeds. Bootstrapped MMP does not need the
+  finish in the demonstration: Eq. 17's expert side is the best continuation of the demonstrated
+  actions in the model, which does reach the finish.
   Bootstrapped LPAL compares with v^E_i, the best count of *each* feature separately among the
   policies that agree with the demonstration (Eqs. 19-20), including the most off-road steps one
   can make, so its LP trades finishes for off-roads: the paper's explanation of LPAL's failure.
@@ -47,20 +61,26 @@ DIFFERENCES = """\
   does not say; restarting anywhere would give each finishing pair ~200 successors, and the one-step
   local MDPs of soft local homomorphism (Eq. 24) would become LPs too large for memory.
 - **Bootstrapped learners take alpha from the demonstrations.** Eqs. 17 and 19 compare values from
-  the start distribution alpha. On racetrack 2, alpha spreads over ~200 cells and the states one
-  demonstration visits carry little of the occupancy from it, so the constraint of Eq. 18 barely
-  moves those values and degenerate rewards (standing still on the road) reach a similar loss. Our
-  bootstrapped MMP and LPAL use alpha_hat, the demonstrations' first states (an unbiased sample of
-  alpha, the one Eq. 13's Monte Carlo counts average over; `learning.mdp.with_initial`). On racetrack
-  1 (fixed start) alpha_hat = alpha. `--diagnose` adds both learners with the model's alpha, as the
-  equations are written.
-- **MMP step sizes.** The paper gives none; see the setup line for ours and how they were chosen.
+  the start distribution alpha. On racetrack 2, alpha spreads over ~200 cells, and most of the
+  occupancy from it lies on states one demonstration never visits, where the constraint of Eq. 18
+  fixes no action. The figure's bootstrapped MMP and LPAL use alpha_hat, the demonstrations' first
+  states (an unbiased sample of alpha, the one Eq. 13's Monte Carlo counts average over;
+  `learning.mdp.with_initial`). On racetrack 1 (fixed start) alpha_hat = alpha. `--diagnose` adds
+  both learners with the model's alpha, as the equations are written; the claims section gives both.
+- **What was tuned, on what: nothing on these tracks.** Both MMPs run with `learning`'s default
+  optimiser (`optimizer="dca"`: the regularised loss of Eqs. 8 / 17 by cutting planes and DCA, no
+  step size; its regulariser rho is chosen along a fixed path by agreement with the demonstrated
+  actions, i.e. from the demonstrations alone). The paper's subgradient (Eq. 10,
+  `optimizer="subgradient"`) is not used here. LPAL runs with its defaults (`solver="auto"`,
+  `signs="nonnegative"`, `select="solver"`). The design checks of the MMP default that looked at the
+  true reward are `experiments/mmp_design_checks.py` (gridworld draws, not these tracks).
 - **Generaliser caches.** `learning.generalize` keeps Eq. 24 errors and local models per process,
   so a worker's later runs reuse the LPs of its earlier ones: the soft local homomorphism's times
   in Table 5 are amortised over a worker's runs (the max is close to a cold run);
   `python -m experiments.bench --only racetrack` times cold runs.
 - **Learning times.** Ours run on the machine in the stamp with sparse exact solvers (policy
-  iteration with sparse LU, HiGHS for the LPs); the paper's machine and code are unknown, so only
+  iteration with sparse LU; LPAL's LP by column generation or Clarabel, `solver="auto"`; MMP's
+  cutting-plane QPs by Clarabel); the paper's machine and code are unknown, so only
   the order of magnitude and the ranking of the methods are comparable.
 """
 
@@ -106,31 +126,81 @@ def merit_table(rows: list[dict], figure: str, tracks) -> str:
     return markdown_table(headers, body)
 
 
+def _ratios(rows: list[dict], track: str, method: str, n: int) -> dict:
+    """seed -> the method's reward per step at ``n`` trajectories as a fraction of the expert's."""
+    expert = next(r["reward_per_step"] for r in rows if r["track"] == track and r["method"] == "expert")
+    return {r["seed"]: r["reward_per_step"] / expert for r in rows
+            if r["track"] == track and r["method"] == method and r["n_trajectories"] == n}
+
+
+# C8's comparisons: bootstrapped MMP against each LPAL variant, with alpha as the figure's
+# learners take it and, for the diagnostic rows, with the model's alpha on both sides
+# LPAL "clearly below" (the paper: LPAL fails on the racetracks) when the whole interval of
+# bootstrapped MMP's lead exceeds this share of the expert's reward
+CLEAR_GAP = 0.1
+C8_PAIRS = ((BOOT_MMP, MC_LPAL), (BOOT_MMP, BOOT_LPAL), (BOOT_MMP_MODEL_START, BOOT_LPAL_MODEL_START))
+
+
 def claims_fig7(rows: list[dict], tracks) -> str:
-    """C8: bootstrapped MMP >= 0.9 of the expert's reward per step from one trajectory; LPAL below."""
-    summary = summarise(rows)
-    lines = ["## Claim C8 (section 7.6)", ""]
+    """C8: bootstrapped MMP >= 0.9 of the expert's reward per step from one trajectory; LPAL
+    below it, judged on per-seed paired differences."""
+    lines = ["## Claim C8 (section 7.6)", "",
+             "Reward per step as a fraction of the expert's, from one trajectory (n = 1), mean over seeds "
+             "(lowest seed in brackets).", ""]
+    seeds = sorted({r["seed"] for r in rows if r["method"] != "expert"})
+    n_max = max((r["n_trajectories"] for r in rows if r["method"] != "expert"), default=1)
     for t in tracks:
-        ex = summary[(t, "expert")]["reward_per_step"]
-        ratio = {}
-        for key in (BOOT_MMP, MC_MMP, MC_LPAL, BOOT_LPAL):
-            e = summary.get((t, key))
-            if e is not None and 1 in e["n"].tolist():
-                ratio[key] = float(e["reward_per_step"][0][e["n"].tolist().index(1)]) / ex
+        ratio = {k: _ratios(rows, t, k, 1) for k in (BOOT_MMP, BOOT_MMP_MODEL_START, MC_MMP, MC_LPAL, BOOT_LPAL)}
+        ratio = {k: v for k, v in ratio.items() if v}
         if BOOT_MMP not in ratio:
             continue
-        b = ratio[BOOT_MMP]
-        diag = summary.get((t, BOOT_MMP_MODEL_START))
-        lpal = {k: v for k, v in ratio.items() if k in (MC_LPAL, BOOT_LPAL)}
-        below = all(v < b - 0.1 for v in lpal.values())
-        lines.append(
-            f"- {t}, one trajectory: bootstrapped MMP earns {b:.3f} of the expert's reward per step "
-            f"({'meets' if b >= 0.9 else 'misses'} >= 0.9); Monte Carlo MMP {ratio.get(MC_MMP, float('nan')):.3f}; "
-            + ", ".join(f"{LABELS[k]} {v:.3f}" for k, v in lpal.items())
-            + f" ({'both LPAL variants clearly below' if below else 'LPAL not clearly below'})."
-            + (f" Diagnostic: with the model's alpha (Eq. 17 as written), bootstrapped MMP earns "
-               f"{float(diag['reward_per_step'][0][0]) / ex:.3f}." if diag is not None else "")
-        )
+
+        def show(k):
+            v = np.array(list(ratio[k].values()))
+            return f"{v.mean():.3f} ({v.min():.3f})"
+
+        b = float(np.mean(list(ratio[BOOT_MMP].values())))
+        line = (f"- {t}: bootstrapped MMP {show(BOOT_MMP)}, {'meets' if b >= 0.9 else 'misses'} >= 0.9 on the mean")
+        if BOOT_MMP_MODEL_START in ratio:
+            bm = float(np.mean(list(ratio[BOOT_MMP_MODEL_START].values())))
+            line += (f"; with the model's alpha (Eq. 17 as written) {show(BOOT_MMP_MODEL_START)}, "
+                     f"{'meets' if bm >= 0.9 else 'misses'} >= 0.9")
+        line += "; " + ", ".join(f"{LABELS[k]} {show(k)}" for k in (MC_MMP, MC_LPAL, BOOT_LPAL) if k in ratio) + "."
+        lines.append(line)
+        if MC_MMP in ratio and t in TRACKS and seeds == list(range(len(seeds))):
+            low = sum(v < 0.5 for v in ratio[MC_MMP].values())
+            blind = demonstrations_without_finish(t, len(seeds), n_max)
+            lines.append(f"  Monte Carlo MMP is below 0.5 of the expert on {low} of {len(seeds)} seeds at n = 1; "
+                         f"on {blind} of them the one demonstration has no step that can cross the finish (Eq. 13's "
+                         "finish count is 0; see below).")
+    lines += ["", "### Paired differences (C8: bootstrapped MMP minus each LPAL variant)", "",
+              "In fractions of the expert's reward per step. " + INTERVAL_NOTE, ""]
+    for t in tracks:
+        for a, b in C8_PAIRS:
+            if not (_ratios(rows, t, a, 1) and _ratios(rows, t, b, 1)):
+                continue
+            p = paired(_ratios(rows, t, a, 1), _ratios(rows, t, b, 1))
+            verdict = ("does not hold" if not p.holds else f"holds, clearly (the interval lies above {CLEAR_GAP})"
+                       if p.low > CLEAR_GAP else f"holds, but not clearly (the interval reaches {CLEAR_GAP} or below)")
+            lines.append(f"- {t}, n = 1, {LABELS[a]} - {LABELS[b]}: {p.interval()} over {len(p.seeds)} seed(s), "
+                         f"{verdict}; per seed: {p.per_seed()}.")
+    ns = sorted({r["n_trajectories"] for r in rows if r["method"] != "expert"})
+    body = []
+    for t in tracks:
+        for a, b in C8_PAIRS:
+            cells = []
+            for n in ns:
+                ra, rb = _ratios(rows, t, a, n), _ratios(rows, t, b, n)
+                if not (set(ra) & set(rb)):
+                    cells.append("-")
+                    continue
+                p = paired(ra, rb)
+                cells.append(p.interval(2) + ("" if p.holds else " (no)"))
+            if any(c != "-" for c in cells):
+                body.append([t, f"{LABELS[a]} - {LABELS[b]}", *cells])
+    if body:
+        lines += ["", "The same differences at every n: mean [95% t-interval]; \"(no)\" where the interval "
+                  "reaches 0 or below.", "", markdown_table(["track", "difference", *(f"n = {n}" for n in ns)], body)]
     return "\n".join(lines) + "\n"
 
 
