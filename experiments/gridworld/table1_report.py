@@ -194,6 +194,12 @@ def differences(groups, claims) -> list[str]:
         "  does not give them); ours average several draws, so only the ratios to the expert and the",
         "  orderings are comparable, and the std column shows how much a single draw moves a row.",
     ]
+    notes += [
+        "- **What was tuned, on what: nothing.** Every column runs `learning`'s defaults: the generalisers",
+        "  with the paper's settings (soft local homomorphism d = 1, epsilon = 0; k-NN by the nearest",
+        "  demonstrated states; regression of degree 2), LPAL with `solver=\"auto\"`, `signs=\"nonnegative\"`",
+        "  and `select=\"solver\"`. No MMP runs in this table.",
+    ]
     runs = {key: len(ms["expert"]["exact"]) for key, ms in groups.items() if "expert" in ms}
     if runs and min(runs.values()) < max(runs.values()):
         short = [f"{k[0]}x{k[0]}/{k[1]} ({n})" for k, n in sorted(runs.items()) if n < max(runs.values())]

@@ -80,18 +80,18 @@ def demonstrations(track: str, seed: int, n: int):
     return learning.sample_trajectories(d.mdp, expert, n, DEMO_LENGTH[track], seed=seed)
 
 
-def demonstrations_without_finish(track: str, seeds: int, n_max: int) -> int:
-    """How many of seeds 0..seeds-1 have a first demonstration (of the ``n_max`` drawn) in which
-    no step can cross the finish (Eq. 13's finish count is 0): from that demonstration alone
-    the expert seems never to finish."""
+def seeds_without_finish(track: str, seeds: int, n_max: int) -> tuple[int, ...]:
+    """The seeds of 0..seeds-1 whose first demonstration (of the ``n_max`` drawn) has no step
+    that can cross the finish (Eq. 13's finish count is 0): from that demonstration alone the
+    expert seems never to finish."""
     d, _ = domain_and_expert(track)
     finish = FEATURE_NAMES.index("finish")
-    count = 0
+    out = []
     for seed in range(seeds):
         demo = demonstrations(track, seed, n_max)[:1]
-        counts = learning.monte_carlo_feature_expectations(d.mdp, d.mdp.check_demonstrations(demo))
-        count += int(counts[finish] <= 0.0)
-    return count
+        if learning.monte_carlo_feature_expectations(d.mdp, d.mdp.check_demonstrations(demo))[finish] <= 0.0:
+            out.append(seed)
+    return tuple(out)
 
 
 def score(track: str, policy: np.ndarray, seed: int) -> dict:

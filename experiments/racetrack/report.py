@@ -8,7 +8,7 @@ import numpy as np
 from experiments import registry
 from experiments.output import markdown_table
 from experiments.paired import INTERVAL_NOTE, paired
-from experiments.racetrack.figures import (FIGURES, METRICS, TRACKS, demonstrations_without_finish, paper_seconds,
+from experiments.racetrack.figures import (FIGURES, METRICS, TRACKS, paper_seconds, seeds_without_finish,
                                            summarise)
 
 LABELS = {m.key: m.label for figure in FIGURES.values() for m in figure}
@@ -72,8 +72,10 @@ DIFFERENCES = """\
   step size; its regulariser rho is chosen along a fixed path by agreement with the demonstrated
   actions, i.e. from the demonstrations alone). The paper's subgradient (Eq. 10,
   `optimizer="subgradient"`) is not used here. LPAL runs with its defaults (`solver="auto"`,
-  `signs="nonnegative"`, `select="solver"`). The design checks of the MMP default that looked at the
-  true reward are `experiments/mmp_design_checks.py` (gridworld draws, not these tracks).
+  `signs="nonnegative"`, `select="solver"`), the generalisers of Fig. 5 with the paper's settings
+  (soft local homomorphism d = 1, epsilon = 0; k-NN by the nearest demonstrated states). The design
+  checks of the MMP default that looked at the true reward are `experiments/mmp_design_checks.py`
+  (gridworld draws, not these tracks).
 - **Generaliser caches.** `learning.generalize` keeps Eq. 24 errors and local models per process,
   so a worker's later runs reuse the LPs of its earlier ones: the soft local homomorphism's times
   in Table 5 are amortised over a worker's runs (the max is close to a cold run);
@@ -168,11 +170,12 @@ def claims_fig7(rows: list[dict], tracks) -> str:
         line += "; " + ", ".join(f"{LABELS[k]} {show(k)}" for k in (MC_MMP, MC_LPAL, BOOT_LPAL) if k in ratio) + "."
         lines.append(line)
         if MC_MMP in ratio and t in TRACKS and seeds == list(range(len(seeds))):
-            low = sum(v < 0.5 for v in ratio[MC_MMP].values())
-            blind = demonstrations_without_finish(t, len(seeds), n_max)
-            lines.append(f"  Monte Carlo MMP is below 0.5 of the expert on {low} of {len(seeds)} seeds at n = 1; "
-                         f"on {blind} of them the one demonstration has no step that can cross the finish (Eq. 13's "
-                         "finish count is 0; see below).")
+            low = {s for s, v in ratio[MC_MMP].items() if v < 0.5}
+            blind = set(seeds_without_finish(t, len(seeds), n_max))
+            names = lambda ss: "seeds " + ", ".join(map(str, sorted(ss))) if ss else "no seed"  # noqa: E731
+            lines.append(f"  At n = 1 Monte Carlo MMP is below 0.5 of the expert on {names(low)}; the one "
+                         f"demonstration has no step that can cross the finish (Eq. 13's finish count is 0, see "
+                         f"below) on {names(blind)}.")
     lines += ["", "### Paired differences (C8: bootstrapped MMP minus each LPAL variant)", "",
               "In fractions of the expert's reward per step. " + INTERVAL_NOTE, ""]
     for t in tracks:
