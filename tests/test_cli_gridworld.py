@@ -16,6 +16,12 @@ def test_reproduce_table2_quick_writes_tables(tmp_path, capsys):
     expert = [float(r["exact"]) for r in rows if r["method"] == "expert"]
     assert sum(boot) >= 0.95 * sum(expert)
     assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temp files
+    assert "## Paired differences for the learner comparisons (C5, C6)" in text
+    # --report-only rewrites the report from the CSV alone: the same tables, no learner run
+    (tmp_path / "table2.md").unlink()
+    assert main(["reproduce", "table2", "--quick", "--report-only", "--output-dir", str(tmp_path)]) == 0
+    again = (tmp_path / "table2.md").read_text()
+    assert again.split("## Ours (exact)")[1] == text.split("## Ours (exact)")[1]
 
 
 def test_bound_command_prints_table(capsys):
@@ -24,10 +30,12 @@ def test_bound_command_prints_table(capsys):
     assert "Theorem 1" in out and "gridworld:8:4" in out
 
 
-def test_bad_arguments_give_clear_errors(capsys):
+def test_bad_arguments_give_clear_errors(tmp_path, capsys):
     assert main(["bound", "--domain", "gridworld:8"]) == 2
     assert "gridworld:SIZE:REGIONS" in capsys.readouterr().err
     assert main(["reproduce", "table2", "--quick", "--seeds", "0"]) == 2
+    assert main(["reproduce", "table2", "--report-only", "--output-dir", str(tmp_path)]) == 2
+    assert "--report-only: no runs in" in capsys.readouterr().err
 
 
 def test_version_and_bound_defaults(capsys):

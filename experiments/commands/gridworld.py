@@ -54,6 +54,7 @@ def register_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="8x8 grids, 2 draws, 200 trials: a smoke run")
     p.add_argument("--seeds", type=int, default=None, help="reward draws per row (default 10; quick: 2)")
     p.add_argument("--jobs", type=int, default=1, help="runs in parallel processes (default 1)")
+    p.add_argument("--report-only", action="store_true", help="rewrite table2.md from table2.csv, run nothing")
     p.add_argument("--output-dir", type=Path, default=None,
                    help="default results/ (quick: runs/table2-quick/, not committed)")
     add_backend_arguments(p)
@@ -152,8 +153,12 @@ def reproduce_table2(args) -> int:
     trials = 200 if args.quick else 1000
     specs = [RunSpec(s, r, horizon, seed, trials) for s, r in rows for seed in range(seeds)]
     out_dir = check_output_dir(output_dir(args.output_dir, quick=args.quick, name="table2"), "--output-dir")
-    records: list[dict] = []
-    run_specs(specs, table2.run, executor_from(args, args.jobs), "table2", lambda spec, result: records.extend(result))
+    records: list[dict] = table2.read_records(out_dir / "table2.csv") if args.report_only else []
+    if args.report_only and not records:
+        raise ValueError(f"--report-only: no runs in {out_dir / 'table2.csv'}")
+    if not args.report_only:
+        run_specs(specs, table2.run, executor_from(args, args.jobs), "table2",
+                  lambda spec, result: records.extend(result))
     paths = table2.write_reports(records, out_dir, _command("table2"))
     _print_summary(records)
     print("wrote " + ", ".join(str(p) for p in paths))
