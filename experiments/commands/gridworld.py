@@ -159,7 +159,8 @@ def reproduce_table2(args) -> int:
     if not args.report_only:
         run_specs(specs, table2.run, executor_from(args, args.jobs), "table2",
                   lambda spec, result: records.extend(result))
-    paths = table2.write_reports(records, out_dir, _command("table2"))
+    previous = table2.runs_stamp(out_dir / "table2.md") if args.report_only else None
+    paths = table2.write_reports(records, out_dir, _command("table2"), previous)
     _print_summary(records)
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

@@ -42,12 +42,12 @@ def paired_section(records: list[dict]) -> str:
             if not (set(fa) & set(fb)):
                 continue
             p = paired(fa, fb)
-            verdicts.setdefault(claim, []).append(p.holds)
+            verdicts.setdefault((claim, a, b), []).append(p.holds)
             body.append([claim, f"{row[0]}x{row[0]}/{row[1]}", f"{a} - {b}", p.interval(), "yes" if p.holds else "NO",
                          p.per_seed()])
     if not body:
         return ""
-    summary = "; ".join(f"{c} holds on {sum(v)} of {len(v)} (row, comparison) pairs" for c, v in verdicts.items())
+    summary = "; ".join(f"{c}, {a} - {b}: holds on {sum(v)} of {len(v)} rows" for (c, a, b), v in verdicts.items())
     return "\n".join([
         "## Paired differences for the learner comparisons (C5, C6)\n",
         "C5: bootstrapped MMP beats Monte Carlo MMP and Monte Carlo LPAL (the paper: it matches the expert "
