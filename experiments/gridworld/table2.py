@@ -174,6 +174,11 @@ def _differences(groups) -> str:
                 vals.append(v / groups[k]["expert"]["exact"].mean() if frac else v)
         return f"{min(vals):.2f}-{max(vals):.2f}" if vals else "n/a"
 
+    boot_lpal = registry.keys(registry.TABLE2)[registry.BOOTSTRAPPED_LPAL.name]
+    rows = [k for k in groups if boot_lpal in groups[k] and MC_LPAL in groups[k]]
+    between = sum(groups[k][MC_LPAL]["exact"].mean() < groups[k][boot_lpal]["exact"].mean()
+                  < groups[k]["expert"]["exact"].mean() for k in rows)
+
     return f"""\
 - **Reward draws.** The paper does not give its draws; ours are seeds 0..N-1 of
   `learning.domains.gridworld`, so the expert's own value differs row by row. Compare
@@ -196,8 +201,10 @@ def _differences(groups) -> str:
   policy (Eq. 12) spends much of its time there; that is worth a fair share of the expert's
   reward near the start. We do not know what made the paper's LPAL collect almost nothing.
   It remains far below bootstrapped MMP and the k-NN generaliser, which is the paper's point.
-- **Bootstrapped LPAL** lies between Monte Carlo LPAL and the expert, as in the paper
-  (it maximises each feature's best expert-consistent value, good or bad regions alike).
+- **Bootstrapped LPAL** lies between Monte Carlo LPAL and the expert, as in the paper, on the
+  means of {between} of {len(rows)} rows; whether its lead over Monte Carlo LPAL exceeds what the
+  draws spread is C6's paired test above. It maximises each feature's best expert-consistent
+  value, good or bad regions alike.
 - **Times** of the LPAL columns are orders of magnitude below the paper's (Table 4):
   exact policy iteration with sparse LU solves instead of the paper's LP solves of the
   planning problems; the k planning problems of bootstrapped LPAL are solved in one batched
