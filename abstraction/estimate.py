@@ -58,7 +58,7 @@ from sim.executor import Executor
 from . import cache as model_cache
 from .cost import estimation_cost
 from .discretizer import VELOCITY_SPREAD, Discretizer
-from .rollout_tasks import CHUNK, outcome_codes, run_rollouts, success_rates
+from .rollout_tasks import CHUNK, outcome_codes, run_rollouts, run_streams, success_rates
 
 __all__ = ["CHUNK", "ModelReport", "analytic_outcome_matrix", "dynamics_from_matrix", "estimate_model",
            "outcome_codes", "outcome_matrix", "row_tv"]
@@ -254,12 +254,18 @@ def _estimate(base, disc: Discretizer, key: dict, path: Path | None, samples: in
     rows = estimated_rows(disc)
     H = min(holdout_pairs, rows.size)
     total = rows.size * samples + H * holdout_samples
-    tick = None if progress is None else (lambda done, _total: progress(done, total))
-    counts, pair_samples, success = sample_counts(base, disc, rows, samples, seed, jobs, tick, executor)
+    # The model's and the held-out rollouts go out as one list of tasks (the held-out pairs
+    # do not depend on the model), so the workers do not idle between the two.
+    streams = [(rows, samples, MODEL_STREAM)]
+    if H:
+        streams.append((draw_holdout_rows(rows, H, seed)[0], holdout_samples, HOLDOUT_STREAM))
+    rolled = run_streams(base, disc, streams, seed, executor, jobs, progress)
+    counts, pair_samples, success = sample_counts(base, disc, rows, samples, seed, jobs, None, executor,
+                                                  rollouts=rolled[0])
     P, analytic_tv = mix_prior(disc, counts, pair_samples, prior_weight)
-    hold_tick = None if progress is None else (lambda done, _total: progress(rows.size * samples + done, total))
     hold_rows, holdout_tv, holdout_floor, holdout_floor_estimate = holdout_distance(
-        base, disc, P, rows, H, holdout_samples, samples, seed, jobs, hold_tick, executor)
+        base, disc, P, rows, H, holdout_samples, samples, seed, jobs, None, executor,
+        rollouts=rolled[1] if H else None)
     report = ModelReport(
         track=base.track.name, samples=samples, seed=seed, prior_weight=float(prior_weight), settings=key,
         counts=counts, pair_samples=pair_samples, holdout_rows=hold_rows, holdout_tv=holdout_tv,
@@ -298,12 +304,15 @@ MODEL_STREAM, HOLDOUT_STREAM, HOLDOUT_PAIRS_STREAM = 0, 1, 2
 
 
 def sample_counts(env, disc: Discretizer, rows: np.ndarray, samples: int, seed: int, jobs: int | None,
-                  progress: Progress | None, executor: Executor | None = None,
+                  progress: Progress | None, executor: Executor | None = None, rollouts: tuple | None = None,
                   ) -> tuple[sp.csr_matrix, np.ndarray, dict]:
     """``samples`` rollouts per pair of ``rows`` from uniform in-cell starts: the outcome counts
-    (S*A, 2S+1), the rollouts per pair (S*A,) and the measured acceleration success rates."""
+    (S*A, 2S+1), the rollouts per pair (S*A,) and the measured acceleration success rates.
+    ``rollouts``: those rollouts already run (a set of ``rollout_tasks.run_streams``)."""
     S, A = disc.n_states, N_ACTIONS
-    rr, codes, tallies = run_rollouts(env, disc, rows, samples, seed, MODEL_STREAM, executor, jobs, progress)
+    if rollouts is None:
+        rollouts = run_rollouts(env, disc, rows, samples, seed, MODEL_STREAM, executor, jobs, progress)
+    rr, codes, tallies = rollouts
     counts = outcome_matrix(codes, rr, S * A, S)
     pair_samples = np.zeros(S * A, dtype=np.int64)
     pair_samples[rows] = samples
@@ -330,17 +339,26 @@ def mix_prior(disc: Discretizer, counts: sp.csr_matrix, pair_samples: np.ndarray
     return P, np.where(pair_samples > 0, row_tv(P, analytic), np.nan)
 
 
+def draw_holdout_rows(rows: np.ndarray, n_pairs: int, seed: int) -> tuple[np.ndarray, np.random.Generator]:
+    """The ``n_pairs`` held-out pairs of ``rows`` (sorted), and the generator that drew them (it
+    draws the sampling floors next)."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(HOLDOUT_PAIRS_STREAM,)))
+    return np.sort(rng.choice(rows, size=n_pairs, replace=False)), rng
+
+
 def holdout_distance(env, disc: Discretizer, P: sp.csr_matrix, rows: np.ndarray, n_pairs: int, n: int, samples: int,
-                     seed: int, jobs: int | None, progress: Progress | None, executor: Executor | None = None):
+                     seed: int, jobs: int | None, progress: Progress | None, executor: Executor | None = None,
+                     rollouts: tuple | None = None):
     """``n_pairs`` random pairs of ``rows`` rolled out ``n`` times afresh: the pairs, their held-out
     TV distance to ``P``, and the two sampling floors (an exact model; a perfect ``samples``-rollout
-    estimate)."""
+    estimate). ``rollouts``: those rollouts already run (a set of ``rollout_tasks.run_streams``)."""
     if not n_pairs:
         empty = np.empty(0)
         return np.empty(0, dtype=np.int64), empty, empty, empty
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(HOLDOUT_PAIRS_STREAM,)))
-    hold_rows = np.sort(rng.choice(rows, size=n_pairs, replace=False))
-    hr, hcodes, _ = run_rollouts(env, disc, hold_rows, n, seed, HOLDOUT_STREAM, executor, jobs, progress)
+    hold_rows, rng = draw_holdout_rows(rows, n_pairs, seed)
+    if rollouts is None:
+        rollouts = run_rollouts(env, disc, hold_rows, n, seed, HOLDOUT_STREAM, executor, jobs, progress)
+    hr, hcodes, _ = rollouts
     fresh = outcome_matrix(hcodes, np.searchsorted(hold_rows, hr), n_pairs, disc.n_states) / n
     return (hold_rows, row_tv(P[hold_rows], fresh), _sampling_floor(P, hold_rows, n, rng),
             _sampling_floor(P, hold_rows, n, rng, n_estimate=samples))

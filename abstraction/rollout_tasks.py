@@ -7,6 +7,9 @@ the draws depend on the seed and the chunk alone, never on the backend, the numb
 workers or the order the chunks finish in: in this process, in a local pool or on a Ray
 cluster the estimate is the same to the bit.
 
+The model's rollouts and the held-out ones are two such sets, run as one list of tasks
+(:func:`run_streams`).
+
 A task carries a :class:`ModelSpec` (the track and the settings that rebuild the physics and
 the discretiser), the chunk's pair rows and its seed, never a MuJoCo object; each worker
 process builds the physics once per spec and keeps it.
@@ -17,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -197,31 +200,61 @@ def _chunk_task(spec: ModelSpec, rows: np.ndarray, n: int, lo: int, count: int, 
     return RolloutTask(spec, pairs, entropy, spawn_key, threads, repeat=n, offset=lo - first * n, count=count)
 
 
-def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, stream: int,
-                 executor: Executor | None = None, threads: int | None = None,
-                 progress: Progress | None = None, done: int = 0, total: int | None = None):
-    """``n`` rollouts of each pair in ``rows`` as chunk tasks on ``executor`` (default: in
-    this process with ``threads`` step_batch threads; tasks elsewhere use one thread each).
+Stream = tuple[np.ndarray, int, int]  # (pair rows, rollouts per pair, seed stream)
 
-    Returns ``(pair row per rollout, outcome code per rollout, success tallies)``.
-    ``progress(done + finished rollouts, total)`` is called in the driver as chunks complete.
+
+def run_streams(env, disc: Discretizer, streams: Sequence[Stream], seed: int, executor: Executor | None = None,
+                threads: int | None = None, progress: Progress | None = None) -> list[tuple]:
+    """The rollouts of several ``(rows, n, stream)`` sets (``n`` rollouts of each pair of
+    ``rows``, drawn from stream ``stream`` of ``seed``) as one list of chunk tasks on
+    ``executor`` (default: in this process with ``threads`` step_batch threads; tasks elsewhere
+    use one thread each), so that no worker waits for the last chunk of one set before the next
+    set starts. The full chunks go out first and the partial ones last, which keeps the tail
+    short; the results do not depend on that order.
+
+    Returns per set ``(pair row per rollout, outcome code per rollout, success tallies)``.
+    ``progress(finished rollouts, total)`` is called in the driver as chunks complete.
     """
     executor = executor or Executor()
     spec = ModelSpec.of(env, disc)
     register(spec, getattr(env, "unwrapped", env).physics, disc)
-    rows = np.asarray(rows, dtype=np.int64)
-    rr = np.repeat(rows, n)
-    tasks = [_chunk_task(spec, rows, n, lo, min(CHUNK, rr.size - lo), int(seed), (int(stream), i),
-                         1 if executor.parallel else threads) for i, lo in enumerate(range(0, rr.size, CHUNK))]
-    total = rr.size if total is None else total
-    finished = [done]
+    tasks, owner, repeated = [], [], []
+    for k, (rows, n, stream) in enumerate(streams):
+        rows = np.asarray(rows, dtype=np.int64)
+        repeated.append(np.repeat(rows, n))
+        size = repeated[-1].size
+        for i, lo in enumerate(range(0, size, CHUNK)):
+            tasks.append(_chunk_task(spec, rows, n, lo, min(CHUNK, size - lo), int(seed), (int(stream), i),
+                                     1 if executor.parallel else threads))
+            owner.append(k)
+    order = sorted(range(len(tasks)), key=lambda j: -tasks[j].count)  # stable: full chunks in set order first
+    total = sum(rr.size for rr in repeated)
+    finished = [0]
 
     def on_result(i: int, result: ChunkResult) -> None:
         finished[0] += result.codes.size
         if progress is not None:
             progress(finished[0], total)
 
-    results = executor.map(run_chunk, tasks, on_result)
-    codes = np.concatenate([r.codes for r in results]).astype(np.int64) if results else np.empty(0, dtype=np.int64)
-    tallies = sum((r.tallies for r in results), np.zeros((len(SUCCESS_GROUPS), 3), dtype=np.int64))
-    return rr, codes, tallies
+    results: list[Any] = [None] * len(tasks)
+    for j, result in zip(order, executor.map(run_chunk, [tasks[j] for j in order], on_result)):
+        results[j] = result
+    out = []
+    for k, rr in enumerate(repeated):
+        mine = [r for r, o in zip(results, owner) if o == k]
+        codes = np.concatenate([r.codes for r in mine]).astype(np.int64) if mine else np.empty(0, dtype=np.int64)
+        tallies = sum((r.tallies for r in mine), np.zeros((len(SUCCESS_GROUPS), 3), dtype=np.int64))
+        out.append((rr, codes, tallies))
+    return out
+
+
+def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, stream: int,
+                 executor: Executor | None = None, threads: int | None = None,
+                 progress: Progress | None = None, done: int = 0, total: int | None = None):
+    """``n`` rollouts of each pair in ``rows`` from stream ``stream`` of ``seed``: one set of
+    :func:`run_streams`. Returns ``(pair row per rollout, outcome code per rollout, success
+    tallies)``; ``progress(done + finished rollouts, total)`` is called in the driver as chunks
+    complete (``total`` defaults to the rollouts of ``rows``).
+    """
+    tick = None if progress is None else (lambda d, t: progress(done + d, t if total is None else total))
+    return run_streams(env, disc, [(rows, n, stream)], seed, executor, threads, tick)[0]

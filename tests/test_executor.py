@@ -105,6 +105,18 @@ def test_chunk_tasks_cover_the_repeated_pair_order_exactly(n, chunk):
     assert all(t.rows.size <= -(-chunk // n) + 1 for t in tasks)  # the distinct pairs only
 
 
+def test_sets_rolled_out_together_equal_each_set_alone(tiny_env, monkeypatch):
+    monkeypatch.setattr(rollout_tasks, "CHUNK", 50)  # partial chunks in both sets, reordered on the way out
+    disc = abstraction.Discretizer.for_env(tiny_env)
+    a, b = np.arange(0, 90, 3), np.array([5, 17, 40, 41])
+    together = rollout_tasks.run_streams(tiny_env, disc, [(a, 4, 0), (b, 7, 1)], 9, Executor("local", 2))
+    for (rows, n, stream), got in zip([(a, 4, 0), (b, 7, 1)], together):
+        alone = rollout_tasks.run_rollouts(tiny_env, disc, rows, n, 9, stream)
+        for x, y in zip(got, alone):
+            np.testing.assert_array_equal(x, y)
+    assert together[0][1].size == a.size * 4 and together[1][1].size == b.size * 7
+
+
 def test_the_draws_depend_on_the_seed(tiny_env):
     _, a = _estimate(tiny_env)
     _, b = abstraction.estimate_model(tiny_env, samples=3, seed=6, cache_dir=None, holdout_pairs=0)

@@ -111,6 +111,7 @@ def test_cache_dir_that_is_a_file_fails_before_the_estimate(tmp_path, tiny_env, 
     target = tmp_path / "not-a-dir"
     target.write_text("x")
     monkeypatch.setattr("abstraction.estimate.run_rollouts", lambda *a, **k: pytest.fail("estimated anyway"))
+    monkeypatch.setattr("abstraction.estimate.run_streams", lambda *a, **k: pytest.fail("estimated anyway"))
     with pytest.raises(ValueError, match="not-a-dir is not a directory"):
         abstraction.estimate_model(tiny_env, cache_dir=target, **SMALL)
     with pytest.raises(ValueError, match="--cache-dir"):
