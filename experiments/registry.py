@@ -27,6 +27,7 @@ import numpy as np
 
 import learning
 from learning import MDP
+from learning.trust import policy_trust
 
 # ---- options ---------------------------------------------------------------------------
 
@@ -58,6 +59,7 @@ class Learned:
     weights: np.ndarray | None  # learned reward weights (IRL learners), else None
     generalise_seconds: float  # the generalised policy and its feature counts (0 for the IRL learners)
     learn_seconds: float  # the learner proper (LPAL on the generalised Eq. 5-6 counts, or the IRL learner)
+    trust: learning.Trust | None = None  # the trust report (learning.trust): every method makes one
 
     @property
     def seconds(self) -> float:
@@ -116,22 +118,30 @@ class Method:
     def learn(self, mdp: MDP, demos, context: Context, options: Mapping[str, Any] | None = None,
               cache: dict | None = None) -> Learned:
         """Run on ``demos``; ``cache`` shares one generalised policy (and its time) between the
-        methods of one demonstration set, as the paper's Table 5 counts it."""
+        methods of one demonstration set, as the paper's Table 5 counts it.
+
+        Every method reports its trust (``.trust``): the IRL learners their own; a generaliser,
+        alone or under LPAL (whose counts come from it, not from the demonstrations), the
+        agreement of the returned policy with the demonstrated actions, with a
+        :class:`learning.TrustWarning` below :data:`learning.AGREEMENT_THRESHOLD`."""
         generalise_s = 0.0
         if self.generaliser is not None:
             generalised, generalise_s = _generalised(self.generaliser, mdp, demos, context, cache)
             if self.learner is None:
-                return Learned(generalised, None, generalise_s, 0.0)
+                trust = policy_trust(mdp, demos, generalised, self.name)
+                return Learned(generalised, None, generalise_s, 0.0, trust)
         t0 = time.perf_counter()
         if self.generaliser is None:
             result = self.learner(mdp, demos, **(options or {}))
-            return Learned(result.policy, result.weights, 0.0, time.perf_counter() - t0)
+            return Learned(result.policy, result.weights, 0.0, time.perf_counter() - t0, result.trust)
         # Section 7.2: LPAL against the exact Eq. 5-6 feature counts of the generalised policy
         # (the counts are part of generalising, as Table 3 times it)
         features = learning.feature_expectations(mdp, generalised)
         t1 = time.perf_counter()
         result = self.learner(mdp, expert_features=features, **(options or {}))
-        return Learned(result.policy, result.weights, generalise_s + t1 - t0, time.perf_counter() - t1)
+        learn_s = time.perf_counter() - t1
+        trust = policy_trust(mdp, demos, result.policy, self.name, objective=result.objective[-1])
+        return Learned(result.policy, result.weights, generalise_s + t1 - t0, learn_s, trust)
 
     def run(self, mdp: MDP, demos, context: Context, options: Mapping[str, Any] | None = None
             ) -> tuple[np.ndarray, np.ndarray | None]:

@@ -34,10 +34,11 @@ from typing import Callable
 import numpy as np
 
 from .mdp import MDP, expert_fixed
-from .planning import plan as hard_plan
+from .planning import plan as hard_plan, solve
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
 from .soft import SoftPlan, soft_feature_expectations, soft_solve
+from .trust import Trust, assess, policy_agreement, q_agreement, warn_if_untrusted
 from .validate import integer, non_negative, one_of, positive, real, vector
 
 METHODS = ("lbfgs", "adam")
@@ -165,6 +166,32 @@ def _output_policy(mdp: MDP, w: np.ndarray, soft: SoftPlan, policy: str) -> np.n
     return soft.policy.copy() if policy == "soft" else hard_plan(mdp, w)
 
 
+def _trust(mdp: MDP, demos, w: np.ndarray, soft: SoftPlan, out: np.ndarray, policy: str, objective: float,
+           converged: bool, name: str, regret: float | None = None) -> tuple[Trust, float]:
+    """The trust report (:mod:`learning.trust`) and the expected share of demonstrated actions
+    the returned policy takes. The soft policy is judged by its most probable action (the
+    argmax of the soft Q), the greedy one as it is; only w = 0 counts as degenerate: soft Q
+    values tie exactly where the reward's routes are symmetric, which singles out a policy
+    all the same."""
+    expected = policy_agreement(mdp, demos, out)
+    agree = q_agreement(mdp, demos, soft.Q)[0] if policy == "soft" else expected
+    trust = assess(objective, converged, agree, expert_set_regret=regret, weights=w)
+    warn_if_untrusted(trust, name, stacklevel=4)
+    return trust, expected
+
+
+def _expert_set_regret(mdp: MDP, w: np.ndarray, fixed) -> float | None:
+    """Per-step value the best policy in G_piE (Eq. 18) loses against the optimum under the
+    learned reward, over the reward's scale (as for bootstrapped MMP): exact plans, since
+    the soft values credit the fixed rows an entropy bonus no free row earns."""
+    r_scale = float(np.abs(mdp.F @ w).max()) if np.any(w) else 0.0
+    if r_scale == 0.0:
+        return None
+    free = solve(mdp, w)
+    consistent = solve(mdp, w, fixed=fixed, init=free)
+    return (free.value - consistent.value) * (1.0 - mdp.gamma) / r_scale
+
+
 def expert_counts_from_demonstrations(mdp: MDP, demos, expert_scale="occupancy") -> tuple[np.ndarray, float]:
     """Monte Carlo expert counts (Eq. 13) and the factor they were multiplied by.
 
@@ -216,7 +243,9 @@ def maxent_irl(
     ``"adam"`` (``iterations`` steps of size ``step_size``). Stops when the per-step
     feature-frequency mismatch (plus the L2 term) is below ``tol`` in sup norm.
     ``policy``: return the soft policy (``"soft"``) or the greedy optimum of the learned
-    reward (``"greedy"``, by ``learning.plan``).
+    reward (``"greedy"``, by ``learning.plan``). With ``demos``, ``.trust`` holds the trust
+    report (:mod:`learning.trust`; a :class:`learning.TrustWarning` when the policy takes
+    fewer demonstrated actions than the threshold, or w = 0).
     """
     start = time.perf_counter()
     w0 = _check_options(mdp, temperature, l2, method, iterations, step_size, tol, policy, init)
@@ -238,13 +267,16 @@ def maxent_irl(
     w, history, its, converged, message = _minimise(fun, w0, method=method, iterations=iterations,
                                                     step_size=step_size, tol=tol)
     p, v = counts(w)
-    return LearnerResult(
-        policy=_output_policy(mdp, w, p, policy), weights=w, iterations=its, objective=history,
-        seconds=time.perf_counter() - start,
-        info={"converged": converged, "message": message, "soft_solves": counts.solves,
-              "expert_features": v_E, "expert_scale": scale, "policy_features": v,
-              "gradient_inf": float(np.max(np.abs(c * (v - v_E) + l2 * w))), "soft_policy": p.policy},
-    )
+    out = _output_policy(mdp, w, p, policy)
+    info = {"converged": converged, "message": message, "soft_solves": counts.solves,
+            "expert_features": v_E, "expert_scale": scale, "policy_features": v,
+            "gradient_inf": float(np.max(np.abs(c * (v - v_E) + l2 * w))), "soft_policy": p.policy}
+    trust = None
+    if demos is not None:  # counts given as expert_features: no demonstrated actions to check
+        trust, info["expected_agreement"] = _trust(mdp, demos, w, p, out, policy, history[-1], converged,
+                                                   "maxent_irl")
+    return LearnerResult(policy=out, weights=w, iterations=its, objective=history,
+                         seconds=time.perf_counter() - start, info=info, trust=trust)
 
 
 def bootstrapped_maxent_irl(
@@ -271,7 +303,8 @@ def bootstrapped_maxent_irl(
     and Eq. 18, sparse solves) and hence both feature counts and the gradient; no Monte
     Carlo estimate (Eq. 13) is used. ``fixed_entropy``: the entropy bonus of the expert's
     rows, ``"max"`` (default) or ``"own"`` (module docstring). Other options as in
-    ``maxent_irl``; ``info["expert_features"]`` holds the bootstrapped counts at the end.
+    ``maxent_irl``; ``info["expert_features"]`` holds the bootstrapped counts at the end;
+    ``.trust`` as for ``maxent_irl``, with ``expert_set_regret`` as for bootstrapped MMP.
     """
     start = time.perf_counter()
     w0 = _check_options(mdp, temperature, l2, method, iterations, step_size, tol, policy, init)
@@ -292,11 +325,13 @@ def bootstrapped_maxent_irl(
                                                     step_size=step_size, tol=tol)
     p, v = free_counts(w)
     _, vE = expert_counts(w)
-    return LearnerResult(
-        policy=_output_policy(mdp, w, p, policy), weights=w, iterations=its, objective=history,
-        seconds=time.perf_counter() - start,
-        info={"converged": converged, "message": message,
-              "soft_solves": free_counts.solves + expert_counts.solves, "demonstrated_states": visited,
-              "expert_features": vE, "policy_features": v,
-              "gradient_inf": float(np.max(np.abs(c * (v - vE) + l2 * w))), "soft_policy": p.policy},
-    )
+    out = _output_policy(mdp, w, p, policy)
+    info = {"converged": converged, "message": message,
+            "soft_solves": free_counts.solves + expert_counts.solves, "demonstrated_states": visited,
+            "expert_features": vE, "policy_features": v,
+            "gradient_inf": float(np.max(np.abs(c * (v - vE) + l2 * w))), "soft_policy": p.policy}
+    regret = _expert_set_regret(mdp, w, fixed)
+    trust, info["expected_agreement"] = _trust(mdp, demos, w, p, out, policy, history[-1], converged,
+                                               "bootstrapped_maxent_irl", regret)
+    return LearnerResult(policy=out, weights=w, iterations=its, objective=history,
+                         seconds=time.perf_counter() - start, info=info, trust=trust)

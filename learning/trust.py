@@ -34,14 +34,20 @@ class TrustWarning(UserWarning):
 class Trust:
     """A learner's self-check.
 
-    ``objective`` the value of the objective reached; ``converged`` whether the optimiser
-    met its stopping test (not just its iteration cap); ``agreement`` the share of demonstrated
-    (s, a) pairs the learned policy takes (ties shared evenly among the tied actions);
+    ``objective`` the value of the objective reached (NaN for a generaliser alone, which
+    optimises none); ``converged`` whether the optimiser met its stopping test (not just its
+    iteration cap); ``agreement`` the share of demonstrated (s, a) pairs the learned policy
+    takes: for MMP and greedy MaxEnt IRL that of the greedy policy (ties shared evenly among
+    the tied actions), for LPAL and the generalisers the expected share of the returned
+    (stochastic) policy, for soft MaxEnt IRL that of the soft policy's most probable action
+    (a temperature-1 policy takes the demonstrated action with probability well below 1
+    even where it ranks it first; its expected share is in ``info["expected_agreement"]``);
     ``expert_set_regret`` (bootstrapped learners with weights) the per-step value the best
-    expert-consistent policy (Eq. 18) loses against the learned policy under the learned
-    reward, relative to the reward's scale (0: the learned reward makes a policy that agrees
-    with every demonstration optimal); ``degenerate`` whether the weights are zero or tie every
-    demonstrated action; ``reasons`` why the result is not to be trusted (empty if it is).
+    expert-consistent policy (Eq. 18) loses
+    against the learned policy under the learned reward, relative to the reward's scale (0:
+    the learned reward makes a policy that agrees with every demonstration optimal);
+    ``degenerate`` whether the weights are zero or tie every demonstrated action; ``reasons``
+    why the result is not to be trusted (empty if it is).
     """
 
     objective: float
@@ -104,6 +110,16 @@ def assess(objective: float, converged: bool, agreement: float, *, expert_set_re
                        f"(threshold {threshold:.0%}): the model does not explain the demonstrations under "
                        "any reward the learner found")
     return Trust(float(objective), bool(converged), float(agreement), expert_set_regret, degenerate, tuple(reasons))
+
+
+def policy_trust(mdp: MDP, demos, policy: np.ndarray, learner: str, *, objective: float = float("nan"),
+                 converged: bool = True, stacklevel: int = 3) -> Trust:
+    """The trust report of a learner that returns a policy and no reward (LPAL on a
+    generaliser's counts, a generaliser alone): the expected share of demonstrated actions
+    ``policy`` takes against :data:`AGREEMENT_THRESHOLD`; warns (:class:`TrustWarning`) below it."""
+    trust = assess(objective, converged, policy_agreement(mdp, demos, policy))
+    warn_if_untrusted(trust, learner, stacklevel=stacklevel + 1)
+    return trust
 
 
 def warn_if_untrusted(trust: Trust, learner: str, *, stacklevel: int = 3) -> None:
