@@ -37,7 +37,9 @@ once every demonstrated action is reproduced or the hinge is zero.
 
 from __future__ import annotations
 
+import hashlib
 import weakref
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import clarabel
@@ -362,6 +364,22 @@ def _max_agreement(prob: MarginProblem) -> float:
 
 
 _SCALES: "weakref.WeakKeyDictionary[MDP, np.ndarray]" = weakref.WeakKeyDictionary()
+# The same model is often rebuilt as a new object (a reproduction's reward draws, a model
+# loaded again): scales are also kept by the model's content, for the last few models.
+_SCALES_BY_CONTENT: "OrderedDict[bytes, np.ndarray]" = OrderedDict()
+_CONTENT_ENTRIES = 16
+
+
+def _content_key(mdp: MDP) -> bytes:
+    """A digest of everything feature_scale reads: T, F, alpha, gamma."""
+    h = hashlib.blake2b(digest_size=20)
+    for m in (mdp.T, mdp.F):
+        for part in (m.indptr, m.indices, m.data):
+            h.update(np.ascontiguousarray(part).tobytes())
+        h.update(np.asarray(m.shape, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(mdp.initial, dtype=float).tobytes())
+    h.update(np.float64(mdp.gamma).tobytes())
+    return h.digest()
 
 
 def feature_scale(mdp: MDP) -> np.ndarray:
@@ -378,6 +396,11 @@ def feature_scale(mdp: MDP) -> np.ndarray:
     cached = _SCALES.get(mdp)
     if cached is not None:
         return cached.copy()
+    key = _content_key(mdp)
+    if key in _SCALES_BY_CONTENT:
+        _SCALES_BY_CONTENT.move_to_end(key)
+        _SCALES[mdp] = _SCALES_BY_CONTENT[key]
+        return _SCALES[mdp].copy()
     from .planning import solve_many
 
     F = mdp.F.toarray() if mdp.n_states * mdp.n_actions * mdp.n_features <= 5e7 else None
@@ -393,4 +416,7 @@ def feature_scale(mdp: MDP) -> np.ndarray:
         best = np.maximum(best, np.abs(V @ mdp.initial) * (1.0 - mdp.gamma))
     out = np.where(best > 1e-12 * np.maximum(peak, 1e-300), best, np.where(peak > 0, peak, 1.0))
     _SCALES[mdp] = out
+    _SCALES_BY_CONTENT[key] = out
+    while len(_SCALES_BY_CONTENT) > _CONTENT_ENTRIES:
+        _SCALES_BY_CONTENT.popitem(last=False)
     return out.copy()

@@ -41,6 +41,13 @@ _ENTRIES = {e.key: e for e in registry.TABLE2 if e.method.generaliser is None}
 LEARNERS = tuple(_ENTRIES)  # Table 4's columns
 TARGETS = {(BOOT_MMP, 16): 0.45, (BOOT_MMP, 24): 1.0,
            (MC_LPAL, 16): 0.3, (BOOT_LPAL, 16): 0.3}
+MC_MMP = _KEYS[registry.MMP.name]
+# Bootstrapped MMP's median seconds in this table on 2026-12-13 (the paper's subgradient
+# optimiser with the then per-domain step options, load average 0.7 on 2 cores); issue 13's
+# target for the step-free optimiser is at most twice these.
+OLD_BOOT_MMP = {(16, 16): 0.124, (16, 64): 0.065, (16, 256): 0.024, (24, 64): 0.305, (24, 144): 0.143,
+                (24, 576): 0.073}
+OLD_FACTOR = 2.0
 
 
 def _setup(size: int, regions: int, seed: int, horizon: int = 50):
@@ -50,10 +57,47 @@ def _setup(size: int, regions: int, seed: int, horizon: int = 50):
     return d, expert, demos
 
 
-def _learn(name: str, mdp, demos):
+def _cold() -> None:
+    """Forget MMP's feature scales (learning.margin.feature_scale), so a run pays for its own."""
+    from learning import margin
+
+    margin._SCALES.clear()
+    margin._SCALES_BY_CONTENT.clear()
+
+
+def _learn(name: str, mdp, demos, cold: bool = True, **options):
+    if cold:
+        _cold()
     t0, c0 = time.perf_counter(), time.process_time()
-    res = _ENTRIES[name].method.learner(mdp, demos, **_ENTRIES[name].options)
+    res = _ENTRIES[name].method.learner(mdp, demos, **{**_ENTRIES[name].options, **options})
     return (time.perf_counter() - t0, time.process_time() - c0), res
+
+
+def _mmp_rows(rows, seeds) -> list[list[object]]:
+    """Bootstrapped MMP against the old rows (cold: the feature scale computed in the run;
+    warm: known from an earlier run on the same model) and the C9 ratio, bootstrapped over
+    Monte Carlo MMP CPU seconds, with the defaults and with the paper's subgradient method
+    (same options for both: 50 iterations, the default step)."""
+    out = []
+    for size, regions in rows:
+        cpu = {key: [] for key in ("cold", "warm", "wall", "mc", "boot_sub", "mc_sub")}
+        for seed in seeds:
+            d, _, demos = _setup(size, regions, seed)
+            (wall, c), _ = _learn(BOOT_MMP, d.mdp, demos)
+            cpu["cold"].append(c)
+            cpu["wall"].append(wall)
+            cpu["warm"].append(_learn(BOOT_MMP, d.mdp, demos, cold=False)[0][1])
+            cpu["mc"].append(_learn(MC_MMP, d.mdp, demos)[0][1])
+            cpu["boot_sub"].append(_learn(BOOT_MMP, d.mdp, demos, optimizer="subgradient")[0][1])
+            cpu["mc_sub"].append(_learn(MC_MMP, d.mdp, demos, optimizer="subgradient")[0][1])
+        med = {k: float(np.median(v)) for k, v in cpu.items()}
+        old = OLD_BOOT_MMP.get((size, regions))
+        ratio = med["cold"] / old if old else float("nan")
+        verdict = "-" if old is None else f"<= {OLD_FACTOR:g}x: " + ("met" if ratio <= OLD_FACTOR else "**missed**")
+        out.append([f"{size}x{size}", regions, "-" if old is None else f"{old:.3f}", f"{med['wall']:.3f}",
+                    f"{med['cold']:.3f}", f"{med['warm']:.3f}", f"{ratio:.1f}x", verdict,
+                    f"{med['cold'] / med['mc']:.2f}", f"{med['boot_sub'] / med['mc_sub']:.2f}"])
+    return out
 
 
 def _large_run(queue, size: int, regions: int) -> None:
@@ -123,6 +167,20 @@ def run(quick: bool = False) -> str:
         "CPU time (the learners are single-threaded, so it is the wall time of an unloaded machine).",
         "",
         markdown_table(["grid", "regions", "learner", "ours (s)", "cpu (s)", "paper (s)", "paper/ours", "of expert", "target"], table),
+        "",
+        "Every run above is cold: MMP's feature scale (`learning.margin.feature_scale`, k exact plans, one "
+        "per feature, computed once per model) is forgotten before it, so each run pays for its own.",
+        "",
+        "Bootstrapped MMP against this table's rows of 2026-12-13 (the paper's subgradient optimiser with the "
+        "then per-domain step options; issue 13's target: at most twice those) and the C9 ratio (the paper: "
+        "bootstrapped MMP costs about twice Monte Carlo MMP, two plans per step instead of one). Medians over "
+        "the same draws, CPU seconds unless marked wall; cold = the feature scale computed in the run, warm = "
+        "known from an earlier run on the same model (a second set of demonstrations, another reward draw "
+        "of the same grid); C9 = bootstrapped / Monte Carlo MMP, both cold, with the defaults (DCA) and with "
+        "the paper's subgradient method (`optimizer=\"subgradient\"`, the same 50 iterations and step for both).",
+        "",
+        markdown_table(["grid", "regions", "old (s)", "new wall (s)", "new cold cpu (s)", "new warm cpu (s)",
+                        "cold / old", "target", "C9, defaults", "C9, subgradient"], _mmp_rows(rows, seeds)),
     ]
     body += [
         "",

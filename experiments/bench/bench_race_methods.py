@@ -21,7 +21,7 @@ from experiments import registry
 
 TITLE = "Every race method on the estimated racetrack-1 model (issue 13)"
 TARGET_LEARN = 10.0  # seconds, the learn stage of apprentice race --method M
-QUICK_METHODS = ("bootstrapped-mmp", "lpal+knn")
+QUICK_METHODS = (registry.BOOTSTRAPPED_MMP.name, registry.LPAL_KNN.name)
 
 
 def _args(method: str, rrd: Path) -> list[str]:
