@@ -43,8 +43,9 @@ DEFAULT_METHODS = tuple(e.method.name for e in registry.MUJOCO_FIG7)  # Fig. 7's
 QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
 FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 DEMO_SEED = 2_000_000
+LEARN_TARGET = 10.0  # seconds per learning run on racetrack-1 with the rich basis (the issue's target)
 FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
-          "learn_seconds", "finish_rate", "trust_warnings"]
+          "learn_seconds", "learn_cpu_seconds", "finish_rate", "trust_warnings"]
 
 
 def register(reproduce_subparsers) -> None:
@@ -83,14 +84,18 @@ def _run(args: argparse.Namespace) -> int:
     rows, refs = [], []
     t0 = time.perf_counter()
     tasks = [(setting, style) for setting in args.settings for style in styles]
+    out = output_dir(args.out, quick=args.quick, name="styles")
     with ProcessPoolExecutor(max_workers=args.jobs) if args.jobs > 1 else _Serial() as pool:
         futures = [pool.submit(_task, args, setting, style, ns) for setting, style in tasks]
-        for (setting, style), fut in zip(tasks, futures):
+        for i, ((setting, style), fut) in enumerate(zip(tasks, futures)):
             r, ref = fut.result()
             rows += r
             refs.append(ref)
             print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
-    write_outputs(output_dir(args.out, quick=args.quick, name="styles"), rows, refs, command, quick=args.quick)
+            # the outputs are rewritten (atomically) after every (setting, style): a run stopped
+            # part-way keeps what it finished, and says so in its stamp
+            note = "" if i == len(tasks) - 1 else f"Partial: {i + 1} of {len(tasks)} (setting, style) tasks done."
+            write_outputs(out, rows, refs, command, quick=args.quick, note=note)
     return 0
 
 
@@ -130,11 +135,14 @@ def _stochastic(method: str) -> bool:
 
 
 def _learn(method: str, mdp, demos, ctx):
-    """``(policy, seconds, trust warnings)`` with learning's defaults (nothing tuned per style)."""
+    """``(policy, wall seconds, CPU seconds, trust warnings)`` with learning's defaults (nothing
+    tuned per style); CPU seconds are this process's, what the run costs on an idle core."""
+    cpu = time.process_time()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", learning.TrustWarning)
         out = registry.method(method).learn(mdp, demos, ctx, {})
-    return out.policy, out.seconds, sum(issubclass(w.category, learning.TrustWarning) for w in caught)
+    cpu = time.process_time() - cpu
+    return out.policy, out.seconds, cpu, sum(issubclass(w.category, learning.TrustWarning) for w in caught)
 
 
 def _racetrack(args, style, ns):
@@ -155,12 +163,12 @@ def _racetrack(args, style, ns):
         demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
         for n in ns:
             for method in args.methods:
-                policy, secs, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
+                policy, secs, cpu, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
                 v = learning.policy_value(dom.mdp, policy, dom.weights)
                 mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
                 rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": v / best, "value": v, "demonstrator_value": best,
-                             "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs,
+                             "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs, "learn_cpu_seconds": cpu,
                              "finish_rate": float("nan"), "trust_warnings": distrust})
     return rows, ref
 
@@ -196,12 +204,12 @@ def _mujoco(args, style, ns):
         pairs = abstraction.discretize_demonstrations(demos, disc)
         for n in ns:
             for method in args.methods:
-                policy, secs, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
+                policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
                 sc = score(policy, _stochastic(method))
                 rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": sc.value / demonstrator.value, "value": sc.value,
                              "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
-                             "learn_seconds": secs, "finish_rate": sc.finish_rate, "trust_warnings": distrust})
+                             "learn_seconds": secs, "learn_cpu_seconds": cpu, "finish_rate": sc.finish_rate, "trust_warnings": distrust})
     env.close()
     cenv.close()
     return rows, ref
@@ -210,20 +218,24 @@ def _mujoco(args, style, ns):
 # ---- outputs ---------------------------------------------------------------------------------
 
 def summarise(rows: list[dict]) -> dict:
-    """(setting, style, method, n) -> (mean ratio, std, mean distance, mean learn s, runs)."""
+    """(setting, style, method, n) -> (mean ratio, std, mean distance, mean learn s, runs, mean learn CPU s)."""
     out: dict = {}
     for r in rows:
         out.setdefault((r["setting"], r["style"], r["method"], r["n"]), []).append(r)
     return {k: (float(np.mean([r["ratio"] for r in v])), float(np.std([r["ratio"] for r in v])),
                 float(np.mean([r["feature_distance"] for r in v])), float(np.mean([r["learn_seconds"] for r in v])),
-                len(v)) for k, v in out.items()}
+                len(v), float(np.mean([r.get("learn_cpu_seconds", np.nan) for r in v]))) for k, v in out.items()}
 
 
-def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *, quick: bool = False) -> None:
-    """``styles.csv`` (every run), ``styles.md`` (the table) and ``styles.png`` (the figure)."""
+def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *, quick: bool = False,
+                  note: str = "") -> None:
+    """``styles.csv`` (every run), ``styles.md`` (the table) and ``styles.png`` (the figure);
+    ``note`` follows the provenance stamp (e.g. that the run is partial)."""
     name = "styles-quick" if quick else "styles"
     out.mkdir(parents=True, exist_ok=True)
     header = stamp(command)
+    if note:
+        header = header[:-1] + f" {note}_"  # inside the stamp's italics
     atomic_write_text(out / f"{name}.csv", csv_text(rows, FIELDS, header=header.strip("_")))
     atomic_write_text(out / f"{name}.md", _markdown(rows, refs, header))
     atomic_write_bytes(out / f"{name}.png", _figure(rows, refs))
@@ -252,6 +264,15 @@ def claims(rows: list[dict], refs: list[dict]) -> list[str]:
             out.append(f"* {setting}, n = 1, bootstrapped MMP / demonstrator over {runs} "
                        f"seed(s): {'; '.join(parts)}. Target >= 0.95 in every style: {'met' if met else 'not met'}; "
                        f"bootstrapping beats Monte Carlo in every style: {'yes' if beats else 'no'}.")
+    for method in (boot, mc):
+        mine = [r for r in rows if r["method"] == method]
+        if mine:
+            wall = [r["learn_seconds"] for r in mine]
+            cpu = [r.get("learn_cpu_seconds", np.nan) for r in mine]
+            out.append(f"* {registry.method(method).label}: learning took {np.mean(wall):.1f} s wall "
+                       f"(max {np.max(wall):.1f}), {np.mean(cpu):.1f} s CPU (max {np.max(cpu):.1f}) per run over "
+                       f"{len(mine)} runs; target < {LEARN_TARGET:.0f} s per run: "
+                       f"{'met' if np.max(cpu) < LEARN_TARGET and np.max(wall) < LEARN_TARGET else 'not met'}.")
     return out
 
 
@@ -278,10 +299,11 @@ def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
                 s = summary.get((ref["setting"], ref["style"], m, n))
                 cells.append("" if s is None else f"{s[0]:.3f} ± {s[1]:.3f} ({s[2]:.0f})")
             secs = np.mean([summary[k][3] for k in keys if k[2] == m])
-            table.append([m, *cells, f"{secs:.1f}"])
+            cpu = np.mean([summary[k][5] for k in keys if k[2] == m])
+            table.append([m, *cells, f"{secs:.1f} / {cpu:.1f}"])
         table.append(["demonstrator", *["1.000" for _ in ns], ""])
         table.append(["paper's expert", *[f"{ref['paper_expert_ratio']:.3f}" for _ in ns], ""])
-        lines += [markdown_table(["method", *[f"n={n}" for n in ns], "learn s"], table), ""]
+        lines += [markdown_table(["method", *[f"n={n}" for n in ns], "learn s (wall / CPU)"], table), ""]
     return "\n".join(lines) + "\n"
 
 
@@ -303,6 +325,11 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
         for j, style in enumerate(styles):
             ax = axes[i][j]
             keys = [k for k in summary if k[0] == setting and k[1] == style]
+            ref = next((r for r in refs if r["setting"] == setting and r["style"] == style), None)
+            if ref is None:  # a partial run: this (setting, style) is not done yet
+                ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'}): not run yet",
+                             fontsize=10)
+                continue
             for m in dict.fromkeys(k[2] for k in keys):
                 ns = sorted(k[3] for k in keys if k[2] == m)
                 mean = np.array([summary[(setting, style, m, n)][0] for n in ns])
@@ -310,7 +337,6 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
                 ax.plot(ns, mean, marker="o", ms=3, label=registry.method(m).label)
                 ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
             ax.axhline(1.0, color="k", lw=1.2, label="demonstrator")
-            ref = next(r for r in refs if r["setting"] == setting and r["style"] == style)
             ax.axhline(ref["paper_expert_ratio"], color="grey", ls="--", lw=1, label="paper's expert")
             ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'})", fontsize=10)
             ax.set_xlabel("demonstrations n")
