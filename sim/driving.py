@@ -124,12 +124,31 @@ def drive(
     ``recorder`` (a ``sim.recording.Recorder``) logs every episode as the run
     ``/runs/<label>/<i>``.  ``discretizer`` maps an observation to a discrete state index
     (stored per decision step and recorded); the discrete action is the command itself
-    when the action space is discrete.  ``options`` go to every ``env.reset``.
+    when the action space is discrete.  ``options`` go to every ``env.reset``.  A controller
+    with a ``substep(k, state)`` method also commands every physics step k >= 1 of a
+    decision step (``RacetrackEnv.substep_controller``; continuous envs only); the command
+    recorded per step is the one it gave at the decision time.
     """
     if episodes < 0:
         raise ValueError(f"episodes must be >= 0, got {episodes}")
     base = getattr(env, "unwrapped", env)
     discrete = getattr(base, "action_mode", "discrete") == "discrete"
+    substep = getattr(controller, "substep", None)
+    if substep is not None and discrete:
+        raise ValueError(f"{type(controller).__name__} commands at the physics rate: it needs a continuous-action env")
+    previous = getattr(base, "substep_controller", None)
+    if substep is not None:
+        base.substep_controller = substep
+    try:
+        return _drive(env, base, discrete, controller, episodes=episodes, seed=seed, recorder=recorder, label=label,
+                      discretizer=discretizer, options=options)
+    finally:
+        if substep is not None:
+            base.substep_controller = previous
+
+
+def _drive(env, base, discrete: bool, controller: Controller, *, episodes: int, seed: int, recorder, label: str,
+           discretizer, options) -> list[Trajectory]:
     out = []
     for i in range(episodes):
         episode_seed = seed + i

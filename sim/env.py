@@ -20,7 +20,7 @@ a finish cell (``start="random"``, racetrack-2's random start in section 7.5).
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, Callable
 
 import gymnasium as gym
 import mujoco
@@ -107,6 +107,10 @@ class RacetrackEnv(gym.Env):
         self._random_starts = tuple(c for c in self.track.road_cells if not self.track.is_finish(*c))
         self.data = mujoco.MjData(self.physics.model)
         self.steps = 0
+        # continuous mode: ``f(k, state)`` (track units) -> the command for physics step k >= 1 of
+        # a decision step (a controller at the physics rate; ``sim.drive`` sets it from a
+        # controller's ``substep``); None holds the step's command for the whole period
+        self.substep_controller: Callable[[int, np.ndarray], np.ndarray] | None = None
         self.last_frames = np.empty((0, 4))  # physics frames of the last step, track units
         self._ended = True  # no episode yet: step() needs a reset first
         # Per instance: the decision period sets the frame rate.
@@ -219,7 +223,8 @@ class RacetrackEnv(gym.Env):
             target = self.physics.continuous_targets(command)[0]
             target_level = velocity_levels(target / self.geometry.speed_unit)
         grip_index = int(self.physics.slip.draw(self.np_random, np.linalg.norm(start[2:]))[0])
-        result = self.physics.simulate_period(self.data, target, grip_index, start)
+        control = self._substep_targets if self.action_mode == "continuous" and self.substep_controller else None
+        result = self.physics.simulate_period(self.data, target, grip_index, start, control=control)
         self.steps += 1
         self.last_frames = self.geometry.state_to_track(result.frames)
         obs = self._obs()
@@ -239,6 +244,13 @@ class RacetrackEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), bool(terminated), bool(truncated), info
+
+    def _substep_targets(self, k: int, state_m: np.ndarray) -> np.ndarray:
+        """Servo targets (m/s) of ``substep_controller``'s command, checked like ``step``'s."""
+        command = np.asarray(self.substep_controller(k, self.geometry.state_to_track(state_m)), dtype=np.float64)
+        if command.size != 2 or not np.all(np.isfinite(command)):
+            raise ValueError(f"a physics-rate command must be 2 finite numbers in [-1, 1], got {command!r}")
+        return self.physics.continuous_targets(np.clip(command.reshape(1, 2), -1.0, 1.0) * CONTINUOUS_SCALE)[0]
 
     # -- rendering ---------------------------------------------------------------------
     def _image(self, qpos: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -184,12 +185,15 @@ class CarPhysics:
 
     # -- one env period ----------------------------------------------------------------
     def simulate_period(self, data: mujoco.MjData, target_mps: np.ndarray, grip_index: int,
-                        start_track: np.ndarray) -> PeriodResult:
+                        start_track: np.ndarray, control: Callable[[int, np.ndarray], np.ndarray] | None = None
+                        ) -> PeriodResult:
         """Step ``data`` through one decision period with the servo targets held fixed.
 
         The same computation as the batched rollouts (``sim.rollout``): ``mj_step`` with
         the grip variant's model, the wall sensor read after every step and the finish
-        tested on the car centre after every step.
+        tested on the car centre after every step. ``control(k, state_m)``, if given, sets
+        the servo targets (m/s) before physics step k >= 1 from the metric state after step
+        k - 1 (a controller at the physics rate; step 0 uses ``target_mps``).
         """
         model = self.models[grip_index]
         world = self.world
@@ -202,6 +206,8 @@ class CarPhysics:
         data.ctrl[:] = target_mps
         sensor = data.sensordata
         for k in range(substeps):
+            if control is not None and k > 0:
+                data.ctrl[:] = control(k, frames[k - 1])
             mujoco.mj_step(model, data)
             # Plain float arithmetic: this loop is the env's hot path.
             if not contact and abs(sensor[adr]) + abs(sensor[adr + 1]) + abs(sensor[adr + 2]) > TOUCH_FORCE:

@@ -38,12 +38,17 @@ def record_episode(env, controller: Callable[[np.ndarray], Any], path: str | Pat
         controller.reset(seed)
     frames = [env.render()]
     total, steps, done = 0.0, 0, False
-    while not done:
-        obs, reward, terminated, truncated, _ = env.step(controller(obs))
-        frames.extend(base.render_frames())
-        total += float(reward)
-        steps += 1
-        done = terminated or truncated
+    previous = base.substep_controller
+    base.substep_controller = getattr(controller, "substep", None) or previous  # physics-rate controllers, as sim.drive
+    try:
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(controller(obs))
+            frames.extend(base.render_frames())
+            total += float(reward)
+            steps += 1
+            done = terminated or truncated
+    finally:
+        base.substep_controller = previous
     fps = speedup * base.world.substeps / base.world.decision_period
     path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile(prefix=f".{path.stem}.", suffix=".mp4", dir=path.parent, delete=False) as fh:

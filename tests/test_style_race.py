@@ -52,3 +52,25 @@ def test_bad_style_and_controller_are_named(tmp_path, capsys):
     assert "unknown style 'nascar'" in capsys.readouterr().err
     code, _ = _race(tmp_path, "--style", "nascar")
     assert code == 2 and "unknown style" in capsys.readouterr().err
+
+
+def test_drive_a_style_at_the_physics_rate_saves_what_it_drove(tmp_path, capsys):
+    servo, period = tmp_path / "servo.npz", tmp_path / "period.npz"
+    for path, rate in ((servo, "physics"), (period, "period")):
+        code = main(["drive", "--track", "tiny", "--controller", "style:cautious", "--samples", "3", "--episodes", "2",
+                     "--cache-dir", str(tmp_path / "cache"), "--command-rate", rate, "--demonstrations", str(path)])
+        assert code == 0, capsys.readouterr().out
+    meta = sim.driving.demonstrations_metadata(servo)
+    assert meta["command_rate"] == "physics" and meta["controller"].startswith("PlanServo")
+    a, b = sim.load_demonstrations(servo), sim.load_demonstrations(period)
+    assert a[0].commands.ndim == 2 and a[0].frame_states.shape[1] == 4
+    n = min(len(a[0].frame_states), len(b[0].frame_states))
+    assert not np.allclose(a[0].frame_states[:n], b[0].frame_states[:n])  # the servo drove otherwise
+    code, rrd = _race(tmp_path, "--style", "cautious", "--demonstrator", "servo", "--no-compare")
+    assert code == 0, capsys.readouterr().out
+    assert json.loads(rrd.with_suffix(".results.json").read_text())["style"]["demonstrator"] == "servo"
+
+
+def test_command_rate_needs_a_style_controller(capsys):
+    assert main(["drive", "--track", "tiny", "--command-rate", "physics"]) == 2
+    assert "--command-rate physics needs --controller style:NAME" in capsys.readouterr().err

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import time
+import warnings
 
 import numpy as np
 
@@ -31,14 +33,26 @@ def run(quick: bool) -> str:
         plan = style_plan(dom)
         k = dom.mdp.n_features
         for m in METHODS:
-            times = []
+            wall, cpu, plans = [], [], []
             for seed in seeds:
                 demos = learning.sample_trajectories(dom.mdp, plan, 1, 20, seed=seed)
-                times.append(m.learn(dom.mdp, demos, registry.Context(plan, dom.coordinates), {}).seconds)
-            worst = float(np.max(times))
-            rows.append([name, m.label, k, f"{np.mean(times):.3g}", f"{worst:.3g}", TARGET,
+                c0 = time.process_time()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", learning.TrustWarning)
+                    out = m.learn(dom.mdp, demos, registry.Context(plan, dom.coordinates), {})
+                cpu.append(time.process_time() - c0)
+                wall.append(out.seconds)
+                plans.append(out.info.get("plans", 0))
+            worst = max(max(wall), max(cpu))
+            rows.append([name, m.label, k, f"{np.mean(wall):.3g}", f"{np.mean(cpu):.3g}", f"{np.mean(plans):.0f}",
+                         f"{1000 * np.sum(cpu) / max(np.sum(plans), 1):.0f}", TARGET,
                          "yes" if worst <= TARGET else "**no**"])
     return (f"Seconds per learning run on racetrack-1 (5900 states, the analytic model) with the rich basis, one "
             f"demonstration of 20 steps from each style's optimal policy, seeds {', '.join(map(str, seeds))}; "
-            f"learning's defaults. Load average {load0:.1f} at the start.\n\n"
-            + markdown_table(["style", "learner", "features", "mean s", "worst s", "target s", "met"], rows) + "\n")
+            f"learning's defaults. Load average {os.getloadavg()[0]:.1f} at the end ({load0:.1f} at the start): "
+            f"wall seconds grow with the load, CPU seconds (this process) are what a run costs on an idle core. "
+            f"`exact plans`: policy-iteration solves of the run (the cutting planes' loss-augmented plans, the "
+            f"expert-consistent plans of DCA, the greedy plan per rho); nearly all of the time is spent in them "
+            f"(`ms CPU / plan`).\n\n"
+            + markdown_table(["style", "learner", "features", "wall s", "CPU s", "exact plans", "ms CPU / plan",
+                              "target s", "met"], rows) + "\n")

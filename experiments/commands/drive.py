@@ -5,8 +5,10 @@ commands (the five actions of the discrete model); ``centerline-continuous`` dri
 same path with continuous target velocities (``action_mode="continuous"``), the kind of
 demonstration a logged human or robot driver gives; ``style:NAME`` is a driving style's
 demonstrator: the optimal policy of the estimated model under the style's weights on the
-rich basis, driven with continuous commands by ``sim.controllers.PlanTracker`` (the model
-is estimated with ``--samples`` rollouts per pair, or loaded from the cache).
+rich basis, driven with continuous commands by ``sim.controllers.PlanTracker`` once per
+decision period, or by ``sim.controllers.PlanServo`` at every physics step with
+``--command-rate physics`` (the model is estimated with ``--samples`` rollouts per pair,
+or loaded from the cache).
 ``--demonstrations FILE`` saves any of them for ``apprentice race --demonstrations FILE``.
 """
 
@@ -38,6 +40,9 @@ def register(subparsers) -> None:
                    help="centerline: discrete actions; centerline-continuous: continuous target velocities; "
                         "style:NAME: a driving style's demonstrator with continuous commands (cautious, racer, "
                         "keep-right, or style:FILE.json) (default centerline)")
+    p.add_argument("--command-rate", choices=("period", "physics"), default="period",
+                   help="with style:NAME, one command per decision period (period, default: the demonstrator of "
+                        "race --style and reproduce styles) or a command at every physics step (physics)")
     p.add_argument("--samples", type=positive_int, default=20,
                    help="with style:NAME, rollouts per (state, action) of the estimated model (default 20)")
     p.add_argument("--cache-dir", type=Path, default=None,
@@ -71,6 +76,9 @@ def _drive(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
+    if args.command_rate != "period" and not args.controller.startswith("style:"):
+        raise ValueError(f"--command-rate {args.command_rate} needs --controller style:NAME "
+                         f"(the {args.controller} driver commands once per decision period)")
     if args.video is not None and args.video.suffix.lower() != ".mp4":
         raise ValueError(f"--video must name an .mp4 file, got {args.video}")
     for flag in ("rerun", "demonstrations", "mjcf", "video"):  # before the drive, not after it
@@ -144,7 +152,7 @@ def _driver(args: argparse.Namespace):
         from experiments.styles.demonstrator import style_controller
 
         env, driver, meta = style_controller(env, args.controller[len("style:"):], samples=args.samples,
-                                              cache_dir=args.cache_dir or "default")
+                                              cache_dir=args.cache_dir or "default", rate=args.command_rate)
         return env, driver, meta, meta["controller"]
     driver = CenterlineDriver(env.track, speed_limit=args.speed_limit, continuous=continuous)
     meta = {"controller": "CenterlineDriver", "action_mode": "continuous" if continuous else "discrete",

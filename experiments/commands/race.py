@@ -45,8 +45,9 @@ def register(subparsers) -> None:
     p.add_argument("--style", metavar="NAME",
                    help="learn a driving style instead of the paper's expert: a shipped style "
                         "(cautious, racer, keep-right) or a style .json file; see docs/race.md")
-    p.add_argument("--demonstrator", choices=("tracker", "table"), default="tracker",
-                   help="with --style: drive the style's plan with continuous commands (tracker, default) "
+    p.add_argument("--demonstrator", choices=("tracker", "servo", "table"), default="tracker",
+                   help="with --style: drive the style's plan with continuous commands once per decision period "
+                        "(tracker, default), with continuous commands at every physics step (servo), "
                         "or as the discrete table (table)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
     p.add_argument("--resolution", type=int, default=1,

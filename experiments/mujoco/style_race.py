@@ -7,8 +7,10 @@ paper's expert:
    demonstrator), and the estimated discrete model (cached);
 2. the demonstrator: the optimal policy of the estimated model under the style's weights
    on the rich basis (:mod:`learning.domains.racetrack_features`), driven in MuJoCo by
-   ``sim.controllers.PlanTracker`` with continuous commands (``--demonstrator tracker``,
-   the default) or as the discrete table (``--demonstrator table``); ``demos`` episodes
+   ``sim.controllers.PlanTracker`` with continuous commands once per decision period
+   (``--demonstrator tracker``, the default), by ``sim.controllers.PlanServo`` with
+   continuous commands at every physics step (``--demonstrator servo``) or as the discrete
+   table (``--demonstrator table``); ``demos`` episodes
    (or a recorded file) are discretised into (state, action) pairs;
 3. the learners run on the estimated model with the rich basis; they never see the weights;
 4. the race: the demonstrator, the learned policy, Monte Carlo MMP and the paper's expert
@@ -46,15 +48,17 @@ from learning.domains.racetrack import TRUE_WEIGHTS
 from learning.domains.racetrack_features import state_action_features
 from learning.domains.racetrack_styles import load_style
 from learning.resources import require_fits
-from sim.controllers import PlanTracker
+from sim.controllers import PlanServo, PlanTracker
 
-DEMONSTRATORS = ("tracker", "table")
+DEMONSTRATORS = ("tracker", "servo", "table")
 SLOTS = ("demonstrator", "learned", COMPARED, "paper_expert")  # results.json keys, table order
 
 
 def _demonstrator_controller(kind: str, plan: np.ndarray, disc):
     if kind == "tracker":
         return PlanTracker(plan, disc)
+    if kind == "servo":
+        return PlanServo(plan, disc)
     if kind == "table":
         return abstraction.TablePolicy(plan, disc)
     raise ValueError(f"--demonstrator must be one of {', '.join(DEMONSTRATORS)}, got {kind!r}")
@@ -89,7 +93,7 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
         try:
             with stages.stage("style demonstrations", max(cfg.demos if loaded is None else 0, 1)) as st:
                 plan = style_plan(domain)
-                demo_env = cenv if demonstrator == "tracker" else env
+                demo_env = env if demonstrator == "table" else cenv
                 ctl = _demonstrator_controller(demonstrator, plan, disc)
                 shown = drive_or_replay(cfg, demo_env, disc, ctl, plan, loaded, recorder, st,
                                         f"style demonstrator ({type(ctl).__name__}) driven in MuJoCo")

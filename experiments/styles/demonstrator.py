@@ -24,7 +24,7 @@ import sim
 from learning.domains.racetrack import RacetrackDomain
 from learning.domains.racetrack_features import realised_features, state_action_features, with_basis
 from learning.domains.racetrack_styles import Style
-from sim.controllers import PlanTracker
+from sim.controllers import PlanServo, PlanTracker
 
 
 def style_domain(domain: RacetrackDomain, style: Style) -> RacetrackDomain:
@@ -105,13 +105,21 @@ def style_scores(trajectories: Sequence, discretizer, domain: RacetrackDomain, *
                        float(np.mean([t.steps for t in trajectories])))
 
 
-def style_controller(env, style_name: str, *, samples: int = 20, seed: int = 0, cache_dir="default"):
-    """``(continuous env, PlanTracker, metadata)``: ``style_name``'s demonstrator on ``env``'s
-    estimated model (``abstraction.estimate_model``, cached), for ``apprentice drive``."""
+COMMAND_RATES = ("period", "physics")
+
+
+def style_controller(env, style_name: str, *, samples: int = 20, seed: int = 0, cache_dir="default",
+                     rate: str = "period"):
+    """``(continuous env, controller, metadata)``: ``style_name``'s demonstrator on ``env``'s
+    estimated model (``abstraction.estimate_model``, cached), for ``apprentice drive``:
+    ``PlanTracker`` (one command per decision period, ``rate="period"``) or ``PlanServo``
+    (a command at every physics step, ``rate="physics"``)."""
     import abstraction
     from learning.domains.racetrack_styles import load_style
 
     style = load_style(style_name)
+    if rate not in COMMAND_RATES:
+        raise ValueError(f"the command rate must be one of {', '.join(COMMAND_RATES)}, got {rate!r}")
     if samples < 1:
         raise ValueError(f"--samples must be >= 1, got {samples}")
     _, report = abstraction.estimate_model(env, samples=samples, seed=seed, jobs=1, cache_dir=cache_dir)
@@ -119,6 +127,8 @@ def style_controller(env, style_name: str, *, samples: int = 20, seed: int = 0, 
     disc = abstraction.Discretizer.for_env(env)
     cenv = continuous_env(env)
     env.close()
-    meta = {"controller": f"PlanTracker of style {style.name!r}", "style": style.name,
-            "style_weights": style.weights, "action_mode": "continuous", "model_samples": samples, "model_seed": seed}
-    return cenv, PlanTracker(plan, disc), meta
+    kind = PlanTracker if rate == "period" else PlanServo
+    meta = {"controller": f"{kind.__name__} of style {style.name!r}", "style": style.name,
+            "style_weights": style.weights, "action_mode": "continuous", "command_rate": rate,
+            "model_samples": samples, "model_seed": seed}
+    return cenv, kind(plan, disc), meta
