@@ -39,10 +39,10 @@ def run(quick: bool) -> str:
                 c0 = time.process_time()
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", learning.TrustWarning)
-                    out = m.learn(dom.mdp, demos, registry.Context(plan, dom.coordinates), {})
+                    out = m.learner(dom.mdp, demos)  # the registry's learner with its defaults
                 cpu.append(time.process_time() - c0)
                 wall.append(out.seconds)
-                plans.append(out.info.get("plans", 0))
+                plans.append(out.info["plans"])
             worst = max(max(wall), max(cpu))
             rows.append([name, m.label, k, f"{np.mean(wall):.3g}", f"{np.mean(cpu):.3g}", f"{np.mean(plans):.0f}",
                          f"{1000 * np.sum(cpu) / max(np.sum(plans), 1):.0f}", TARGET,
