@@ -321,7 +321,8 @@ def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = 
     elif (MC_LPAL, 1) in summary:
         out.append(f"* Monte Carlo LPAL fails here too ({ratio(MC_LPAL, 1):.2f} of the expert at n = 1, finish rate "
                    f"{summary[(MC_LPAL, 1)]['finish_rate'][0]:.2f}).")
-    for key, label in ((BOOT_MMP, "Bootstrapped MMP"), (MC_MMP, "Monte Carlo MMP")):
+    labels = {e.key: e.label[:1].upper() + e.label[1:] for e in METHODS}
+    for key, label in ((k, labels[k]) for k in (BOOT_MMP, MC_MMP) if k in labels):
         seq = [ratio(key, n) for n in ns if (key, n) in summary]
         if len(seq) > 1:
             steady = all(b >= a for a, b in zip(seq, seq[1:]))
