@@ -81,4 +81,34 @@ def run(quick: bool = False) -> str:
                         "/ expert", "trust"], rows),
         "",
         summary,
+        "",
+        *WHERE_THE_TIME_GOES,
     ])
+
+
+# Profiles of the learn stage in this process (cProfile and process_time on the race's
+# learning inputs: the demonstration-aware racetrack-1 model, 5900 states, one demonstration
+# of 23 steps), 2026-12-16, load average 9-14 on 2 cores.
+WHERE_THE_TIME_GOES = [
+    "Where the time goes, for the methods over the target and the default (one profiled run each, same "
+    "inputs, CPU seconds):",
+    "",
+    "- bootstrapped MaxEnt IRL (74 s): 20 L-BFGS iterations, 29 objective evaluations, each two soft "
+    "solves (free and G_piE), 297 exact soft-policy evaluations in all; every one is a sparse LU of "
+    "I - gamma P_pi, where a soft policy mixes all 5 actions' successors (61,000 non-zeros) and the LU "
+    "fills to 1.5-1.7 million: SuperLU's factorisation is 96 % of the run. Two speed-ups were measured on "
+    "the recorded systems: COLAMD ordering (fill 1.44 M, 1.6x faster factorisation) and GMRES "
+    "preconditioned by the LU of the previous matrix of the same chain (refactorising 9 times in 90 "
+    "solves; 2.5x with COLAMD), both agreeing with the direct solves to 2e-14. Neither is applied: the "
+    "learners' numerics are frozen to 1e-9, and with COLAMD alone MaxEnt IRL's weights moved by 1.4e-8 "
+    "and bootstrapped MaxEnt IRL's by 3.3e-6 on a 16x16 gridworld with 64 regions (L-BFGS stops at a "
+    "gradient of 1e-5, so a rounding change can shift its last step). Even 2.5x would leave it near 30 s.",
+    "- regression and lpal+regression (22 s): one Clarabel interior-point solve of the section 7.2 LP "
+    "(29,500 + 11,800 variables) is 99.9 % of it. Its optimum is an interior point of a non-unique "
+    "optimal face, so another solver or setting changes the returned policy; not changed.",
+    "- MaxEnt IRL (9.4 s): as bootstrapped MaxEnt IRL, one soft solve per evaluation: 11 L-BFGS "
+    "iterations, 48 soft-policy evaluations, each a sparse LU.",
+    "- bootstrapped MMP, the default (4.8 s): 60 exact plans; warm-started BiCGSTAB solves 2.1 s (229 "
+    "reach 1e-13, 3 fall back to the LU), 70 sparse LU factorisations 1.7 s, the feature scale "
+    "(`learning.margin.feature_scale`, one batched plan per feature) 0.4 s; the first start's fit was trusted, so no restart ran.",
+]
