@@ -7,6 +7,9 @@ the draws depend on the seed and the chunk alone, never on the backend, the numb
 workers or the order the chunks finish in: in this process, in a local pool or on a Ray
 cluster the estimate is the same to the bit.
 
+The model's rollouts and the held-out ones are two such sets, run as one list of tasks
+(:func:`run_streams`).
+
 A task carries a :class:`ModelSpec` (the track and the settings that rebuild the physics and
 the discretiser), the chunk's pair rows and its seed, never a MuJoCo object; each worker
 process builds the physics once per spec and keeps it.
@@ -17,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -75,18 +78,31 @@ class ModelSpec:
 
 @dataclass(frozen=True)
 class RolloutTask:
-    """One chunk: ``rows`` (pair index ``s * A + a`` per rollout), its seed, step_batch threads."""
+    """One chunk, its seed and its step_batch threads. The chunk's rollouts are the pair indices
+    ``s * A + a`` of ``rows``, each repeated ``repeat`` times, from position ``offset`` on,
+    ``count`` of them (default: to the end): a chunk of the pair order ``np.repeat(rows, n)``
+    travels as its few distinct pairs instead of one index per rollout."""
 
     spec: ModelSpec
     rows: np.ndarray
     entropy: int
     spawn_key: tuple[int, int]
     threads: int | None
+    repeat: int = 1
+    offset: int = 0
+    count: int | None = None
+
+    def pair_rows(self) -> np.ndarray:
+        """The pair index of each rollout of the chunk (int64)."""
+        rows = np.repeat(np.asarray(self.rows, dtype=np.int64), self.repeat)[self.offset:]
+        return rows if self.count is None else rows[:self.count]
 
 
 @dataclass
 class ChunkResult:
-    """Per rollout the outcome code; per success group the (rollouts, successes, unchanged) tallies."""
+    """Per rollout the outcome code (in the smallest unsigned dtype that holds 2S, to keep the
+    result small on its way back to the driver); per success group the (rollouts, successes,
+    unchanged) tallies."""
 
     codes: np.ndarray
     tallies: np.ndarray  # (len(SUCCESS_GROUPS), 3) int64
@@ -113,13 +129,21 @@ def _built(spec: ModelSpec):
     return _BUILT[key][1:]
 
 
+def prepare(spec: ModelSpec) -> int:
+    """Build this process's physics and discretiser for ``spec`` now, as its first chunk would
+    (kept for the later chunks); returns the process id. Lets a benchmark start every worker
+    in the same state before it times them."""
+    _built(spec)
+    return os.getpid()
+
+
 def run_chunk(task: RolloutTask) -> ChunkResult:
     """The rollouts of one chunk (a top-level function, so any backend can pickle it)."""
     from sim import step_batch
 
     physics, disc = _built(task.spec)
     rng = np.random.default_rng(np.random.SeedSequence(task.entropy, spawn_key=task.spawn_key))
-    rows = np.asarray(task.rows, dtype=np.int64)
+    rows = task.pair_rows()
     starts = disc.sample(rows // N_ACTIONS, rng)
     actions = rows % N_ACTIONS
     out = step_batch(physics, starts, actions, seed=rng, nthread=task.threads)
@@ -127,7 +151,7 @@ def run_chunk(task: RolloutTask) -> ChunkResult:
     # A finishing rollout may end anywhere past the line; its next state is the restart.
     ns = np.zeros(rows.size, dtype=np.int64)
     ns[~fin] = disc.states_of(out.next_states[~fin])
-    codes = outcome_codes(ns, wall, fin, disc.n_states)
+    codes = outcome_codes(ns, wall, fin, disc.n_states).astype(np.min_scalar_type(2 * disc.n_states))
     return ChunkResult(codes, success_tallies(starts, actions, out.next_states, wall, fin))
 
 
@@ -167,31 +191,70 @@ def success_rates(tallies: np.ndarray) -> dict[str, dict[str, float]]:
     return out
 
 
-def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, stream: int,
-                 executor: Executor | None = None, threads: int | None = None,
-                 progress: Progress | None = None, done: int = 0, total: int | None = None):
-    """``n`` rollouts of each pair in ``rows`` as chunk tasks on ``executor`` (default: in
-    this process with ``threads`` step_batch threads; tasks elsewhere use one thread each).
+def _chunk_task(spec: ModelSpec, rows: np.ndarray, n: int, lo: int, count: int, entropy: int,
+                spawn_key: tuple[int, int], threads: int | None) -> RolloutTask:
+    """The task of rollouts ``lo .. lo + count`` of ``np.repeat(rows, n)``, carrying only the pairs it touches."""
+    first, last = lo // n, -(-(lo + count) // n)
+    pairs = rows[first:last]
+    pairs = pairs.astype(np.min_scalar_type(int(pairs.max(initial=0))))  # a copy, and small to ship
+    return RolloutTask(spec, pairs, entropy, spawn_key, threads, repeat=n, offset=lo - first * n, count=count)
 
-    Returns ``(pair row per rollout, outcome code per rollout, success tallies)``.
-    ``progress(done + finished rollouts, total)`` is called in the driver as chunks complete.
+
+Stream = tuple[np.ndarray, int, int]  # (pair rows, rollouts per pair, seed stream)
+
+
+def run_streams(env, disc: Discretizer, streams: Sequence[Stream], seed: int, executor: Executor | None = None,
+                threads: int | None = None, progress: Progress | None = None) -> list[tuple]:
+    """The rollouts of several ``(rows, n, stream)`` sets (``n`` rollouts of each pair of
+    ``rows``, drawn from stream ``stream`` of ``seed``) as one list of chunk tasks on
+    ``executor`` (default: in this process with ``threads`` step_batch threads; tasks elsewhere
+    use one thread each), so that no worker waits for the last chunk of one set before the next
+    set starts. The full chunks go out first and the partial ones last, which keeps the tail
+    short; the results do not depend on that order.
+
+    Returns per set ``(pair row per rollout, outcome code per rollout, success tallies)``.
+    ``progress(finished rollouts, total)`` is called in the driver as chunks complete.
     """
     executor = executor or Executor()
     spec = ModelSpec.of(env, disc)
     register(spec, getattr(env, "unwrapped", env).physics, disc)
-    rr = np.repeat(np.asarray(rows, dtype=np.int64), n)
-    bounds = list(range(0, rr.size, CHUNK))
-    tasks = [RolloutTask(spec, rr[lo:lo + CHUNK], int(seed), (int(stream), i),
-                         1 if executor.parallel else threads) for i, lo in enumerate(bounds)]
-    total = rr.size if total is None else total
-    finished = [done]
+    tasks, owner, repeated = [], [], []
+    for k, (rows, n, stream) in enumerate(streams):
+        rows = np.asarray(rows, dtype=np.int64)
+        repeated.append(np.repeat(rows, n))
+        size = repeated[-1].size
+        for i, lo in enumerate(range(0, size, CHUNK)):
+            tasks.append(_chunk_task(spec, rows, n, lo, min(CHUNK, size - lo), int(seed), (int(stream), i),
+                                     1 if executor.parallel else threads))
+            owner.append(k)
+    order = sorted(range(len(tasks)), key=lambda j: -tasks[j].count)  # stable: full chunks in set order first
+    total = sum(rr.size for rr in repeated)
+    finished = [0]
 
     def on_result(i: int, result: ChunkResult) -> None:
         finished[0] += result.codes.size
         if progress is not None:
             progress(finished[0], total)
 
-    results = executor.map(run_chunk, tasks, on_result)
-    codes = np.concatenate([r.codes for r in results]) if results else np.empty(0, dtype=np.int64)
-    tallies = sum((r.tallies for r in results), np.zeros((len(SUCCESS_GROUPS), 3), dtype=np.int64))
-    return rr, codes, tallies
+    results: list[Any] = [None] * len(tasks)
+    for j, result in zip(order, executor.map(run_chunk, [tasks[j] for j in order], on_result)):
+        results[j] = result
+    out = []
+    for k, rr in enumerate(repeated):
+        mine = [r for r, o in zip(results, owner) if o == k]
+        codes = np.concatenate([r.codes for r in mine]).astype(np.int64) if mine else np.empty(0, dtype=np.int64)
+        tallies = sum((r.tallies for r in mine), np.zeros((len(SUCCESS_GROUPS), 3), dtype=np.int64))
+        out.append((rr, codes, tallies))
+    return out
+
+
+def run_rollouts(env, disc: Discretizer, rows: np.ndarray, n: int, seed: int, stream: int,
+                 executor: Executor | None = None, threads: int | None = None,
+                 progress: Progress | None = None, done: int = 0, total: int | None = None):
+    """``n`` rollouts of each pair in ``rows`` from stream ``stream`` of ``seed``: one set of
+    :func:`run_streams`. Returns ``(pair row per rollout, outcome code per rollout, success
+    tallies)``; ``progress(done + finished rollouts, total)`` is called in the driver as chunks
+    complete (``total`` defaults to the rollouts of ``rows``).
+    """
+    tick = None if progress is None else (lambda d, t: progress(done + d, t if total is None else total))
+    return run_streams(env, disc, [(rows, n, stream)], seed, executor, threads, tick)[0]

@@ -45,8 +45,9 @@ def register(subparsers) -> None:
     p.add_argument("--style", metavar="NAME",
                    help="learn a driving style instead of the paper's expert: a shipped style "
                         "(cautious, racer, keep-right) or a style .json file; see docs/race.md")
-    p.add_argument("--demonstrator", choices=("tracker", "table"), default="tracker",
-                   help="with --style: drive the style's plan with continuous commands (tracker, default) "
+    p.add_argument("--demonstrator", choices=("tracker", "servo", "table"), default="tracker",
+                   help="with --style: drive the style's plan with continuous commands once per decision period "
+                        "(tracker, default), with continuous commands at every physics step (servo), "
                         "or as the discrete table (table)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
     p.add_argument("--resolution", type=int, default=1,
@@ -75,6 +76,9 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/; with --quick runs/mujoco-quick/, not committed)")
+    p.add_argument("--from-csv", type=Path, default=None, metavar="CSV",
+                   help="no run: rewrite mujoco.md and mujoco.png from a finished run's mujoco.csv (into --out, "
+                        "default beside the CSV); the model is the run's, loaded from the cache")
     add_backend_arguments(p)
     p.set_defaults(func=_reproduce)
 
