@@ -117,7 +117,14 @@ def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], execut
 
 
 def _command(target: str) -> str:
-    return f"apprentice reproduce {target}" + (" " + " ".join(sys.argv[3:]) if len(sys.argv) > 3 else "")
+    """The command line of this invocation; a ``--note`` text is shown as NOTE (the run notes hold it)."""
+    args = list(sys.argv[3:])
+    for i in range(len(args) - 1):
+        if args[i] == "--note":
+            args[i + 1] = "NOTE"
+        elif args[i].startswith("--note="):
+            args[i] = "--note=NOTE"
+    return f"apprentice reproduce {target}" + (" " + " ".join(args) if args else "")
 
 
 def reproduce_table1(args) -> int:

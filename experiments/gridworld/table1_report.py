@@ -205,8 +205,8 @@ def differences(groups, claims) -> list[str]:
         short = [f"{k[0]}x{k[0]}/{k[1]} ({n})" for k, n in sorted(runs.items()) if n < max(runs.values())]
         notes += [
             f"- **Fewer reward draws on some rows:** {', '.join(short)} against {max(runs.values())} elsewhere: the",
-            "  reproduction ran out of time there (LPAL's LP dominates at 48x48, on a machine shared with other",
-            "  jobs); `apprentice reproduce table1 --resume` adds the missing draws and rewrites these tables.",
+            "  missing runs did not finish (the run notes at the end say why, where known);",
+            "  `apprentice reproduce table1 --resume` runs the missing draws and rewrites these tables.",
         ]
     failed = [c for c in claims if not c[2]]
     if not failed:
