@@ -60,8 +60,8 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     deterministic policies, :mod:`learning.column_generation`), ``"clarabel"`` (the whole
     sparse LP in Clarabel, :mod:`learning.lpal_clarabel`), ``"highs-ipm"`` (the whole LP in
     HiGHS, slower), or ``"auto"`` (columns or Clarabel, whichever is faster for the problem's
-    size, see ``_prefer_columns``; if Clarabel fails, column generation is tried before
-    giving up). All reach the same optimum; they may return different optimal occupancies
+    size, see ``_prefer_columns``; if Clarabel fails, column generation and then HiGHS are
+    tried before giving up). All reach the same optimum; they may return different optimal occupancies
     when the optimum is not unique (the learners' ``select="spread"`` picks a unique one).
     """
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
@@ -77,8 +77,11 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     except SolverError:
         if solver != "auto":
             raise
-        res = max_margin_columns(mdp, vE)  # a numerically hard LP: the column route is exact
-        return res.mu, res.margin
+        try:
+            res = max_margin_columns(mdp, vE)  # a numerically hard LP: the column route is exact
+            return res.mu, res.margin
+        except (SolverError, RuntimeError):  # RuntimeError: no convergence within max_iter
+            return _max_margin_lp(mdp, vE)  # and where it stalls too, HiGHS's interior point
 
 
 def _max_margin_lp(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:

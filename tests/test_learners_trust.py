@@ -183,3 +183,30 @@ def test_demonstration_check_flags_a_table_below_its_demonstrations():
     assert demonstration_check(noisy, [T(finished=True, total_reward=5 * 39 + 200, steps=40)]) == []
     # demonstrations that did not finish are no demonstrator's figures
     assert demonstration_check(slow, [T(finished=False, total_reward=1000, steps=200)]) == []
+
+
+def test_lpal_auto_falls_back_to_highs_when_clarabel_and_columns_fail(monkeypatch):
+    """A numerically hard LP (Clarabel stalls, column generation does not close its gap)
+    is still solved: 'auto' ends at HiGHS's interior point, with the same margin."""
+    import learning
+    import importlib
+    lp = importlib.import_module("learning.lpal")
+    from learning.domains import gridworld
+    from learning.errors import SolverError
+
+    d = gridworld(8, 4, seed=0)
+    vE = learning.feature_expectations(d.mdp, learning.plan(d.mdp, d.weights)) * 0.9
+    _, want = lp.max_margin_occupancy(d.mdp, vE, solver="highs-ipm")
+
+    def stalls(*a, **k):
+        raise SolverError("Clarabel status AlmostSolved")
+
+    def no_convergence(*a, **k):
+        raise RuntimeError("LPAL column generation did not converge in 500 iterations (gap 1.2e-05)")
+
+    monkeypatch.setattr(lp, "max_margin_clarabel", stalls)
+    monkeypatch.setattr(lp, "max_margin_columns", no_convergence)
+    monkeypatch.setattr(lp, "_prefer_columns", lambda S, k: False)
+    mu, got = lp.max_margin_occupancy(d.mdp, vE, solver="auto")
+    assert got == pytest.approx(want, rel=1e-7)
+    assert mu.sum() == pytest.approx(1.0 / (1.0 - d.mdp.gamma), rel=1e-6)
