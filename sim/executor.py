@@ -117,7 +117,7 @@ def worker_env() -> dict[str, str]:
     """Environment variables for Ray workers, taken from the driver: the import path (this
     checkout), the shared model cache, and one BLAS/OpenMP thread per task (the parallelism
     is across tasks)."""
-    env = {"OMP_NUM_THREADS": "1"}
+    env = {var: "1" for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
     path = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), os.getcwd()) if p)
     env["PYTHONPATH"] = path
     if os.environ.get("APPRENTICE_CACHE_DIR"):
