@@ -183,6 +183,9 @@ def test_demonstration_check_flags_a_table_below_its_demonstrations():
     assert demonstration_check(noisy, [T(finished=True, total_reward=5 * 39 + 200, steps=40)]) == []
     # demonstrations that did not finish are no demonstrator's figures
     assert demonstration_check(slow, [T(finished=False, total_reward=1000, steps=200)]) == []
+    # one episode against one demonstration: no spread to judge by, so no warning
+    assert demonstration_check(slow[:1], demos) == []
+    assert demonstration_check(slow[:2], demos) != []
 
 
 def test_lpal_auto_falls_back_to_highs_when_clarabel_and_columns_fail(monkeypatch):

@@ -344,12 +344,15 @@ def demonstration_check(episodes: list, demonstrations: list) -> list[str]:
     """Why a learned table's MuJoCo run is not to be trusted, measured against the demonstrations
     themselves: it earns less per step than they did, beyond episode noise (two standard errors
     of the difference, from the per-episode spread of both). Only when every demonstration is a
-    whole episode that finished (a demonstrator's own figures); otherwise nothing to compare."""
+    whole episode that finished (a demonstrator's own figures) and there are more than two
+    episodes in all (else the spread is unknown); otherwise nothing to compare."""
     if not episodes or not demonstrations or not all(t.finished for t in demonstrations):
         return []
     per_episode = [np.array([t.total_reward / max(t.steps, 1) for t in ts]) for ts in (episodes, demonstrations)]
     residuals = np.concatenate([x - x.mean() for x in per_episode])
-    spread = float(np.sqrt(np.sum(residuals ** 2) / max(residuals.size - 2, 1)))
+    if residuals.size <= 2:
+        return []  # one episode on each side: no spread to tell a shortfall from episode noise
+    spread = float(np.sqrt(np.sum(residuals ** 2) / (residuals.size - 2)))
     tolerance = RACE_NOISE_Z * spread * float(np.sqrt(sum(1.0 / x.size for x in per_episode)))
     learned, shown = (sum(t.total_reward for t in ts) / max(sum(t.steps for t in ts), 1)
                       for ts in (episodes, demonstrations))
