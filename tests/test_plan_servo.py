@@ -4,19 +4,9 @@ import numpy as np
 import pytest
 
 import abstraction
-import learning
 import sim
-from learning.domains.racetrack import racetrack
 from sim.actions import target_levels, velocity_levels
 from sim.controllers import PlanServo, PlanTracker
-
-
-@pytest.fixture(scope="module")
-def tiny():
-    env = sim.RacetrackEnv("tiny", action_mode="continuous", max_steps=60)
-    disc = abstraction.Discretizer.for_env(env)
-    dom = racetrack(env.track)
-    return env, disc, learning.plan(dom.mdp, dom.weights)
 
 
 class _Counting(PlanServo):
@@ -27,8 +17,8 @@ class _Counting(PlanServo):
         return super().substep(k, state)
 
 
-def test_commands_every_physics_step_and_drives_the_plan(tiny):
-    env, disc, plan = tiny
+def test_commands_every_physics_step_and_drives_the_plan(tiny_plan):
+    env, disc, plan = tiny_plan
     servo = _Counting(plan, disc)
     servo.calls = []
     trajs = sim.drive(env, servo, episodes=3, seed=0, discretizer=disc)
@@ -44,8 +34,8 @@ def test_commands_every_physics_step_and_drives_the_plan(tiny):
     assert np.mean([np.array_equal(target_levels(v, a), target_levels(v, g)) for v, a, g in lv]) == 1.0
 
 
-def test_starts_like_the_period_tracker_then_drives_otherwise(tiny):
-    env, disc, plan = tiny
+def test_starts_like_the_period_tracker_then_drives_otherwise(tiny_plan):
+    env, disc, plan = tiny_plan
     servo = sim.drive(env, PlanServo(plan, disc), episodes=1, seed=3, discretizer=disc)[0]
     period = sim.drive(env, PlanTracker(plan, disc), episodes=1, seed=3, discretizer=disc)[0]
     # the same first command, so the same first physics step; the servo then re-commands
@@ -55,8 +45,8 @@ def test_starts_like_the_period_tracker_then_drives_otherwise(tiny):
     assert not np.allclose(servo.frame_states[:n], period.frame_states[:n])
 
 
-def test_needs_a_continuous_env_and_a_decision_first(tiny):
-    _, disc, plan = tiny
+def test_needs_a_continuous_env_and_a_decision_first(tiny_plan):
+    _, disc, plan = tiny_plan
     with pytest.raises(ValueError, match="continuous-action env"):
         sim.drive(sim.RacetrackEnv("tiny"), PlanServo(plan, disc), episodes=1)
     with pytest.raises(RuntimeError, match="before a decision-time command"):

@@ -4,23 +4,13 @@ import numpy as np
 import pytest
 
 import abstraction
-import learning
 import sim
-from learning.domains.racetrack import racetrack
 from sim.actions import CONTINUOUS_SCALE, target_levels, velocity_levels
 from sim.controllers import PlanTracker
 
 
-@pytest.fixture(scope="module")
-def tiny():
-    env = sim.RacetrackEnv("tiny", action_mode="continuous", max_steps=60)
-    disc = abstraction.Discretizer.for_env(env)
-    dom = racetrack(env.track)
-    return env, disc, learning.plan(dom.mdp, dom.weights)
-
-
-def test_commands_round_to_the_planned_level(tiny):
-    env, disc, plan = tiny
+def test_commands_round_to_the_planned_level(tiny_plan):
+    env, disc, plan = tiny_plan
     tracker = PlanTracker(plan, disc)
     rng = np.random.default_rng(0)
     obs = disc.sample(rng.integers(0, disc.n_states, 200), rng)
@@ -31,8 +21,8 @@ def test_commands_round_to_the_planned_level(tiny):
         np.testing.assert_array_equal(velocity_levels(cmd), want)
 
 
-def test_drives_the_plan_to_the_finish(tiny):
-    env, disc, plan = tiny
+def test_drives_the_plan_to_the_finish(tiny_plan):
+    env, disc, plan = tiny_plan
     trajs = sim.drive(env, PlanTracker(plan, disc), episodes=3, seed=0, discretizer=disc)
     assert all(t.finished for t in trajs)
     assert trajs[0].commands.ndim == 2  # continuous commands
@@ -43,8 +33,8 @@ def test_drives_the_plan_to_the_finish(tiny):
     assert np.mean(same) == 1.0  # the discretised demonstration aims where the plan aims
 
 
-def test_bad_plans_are_refused(tiny):
-    _, disc, _ = tiny
+def test_bad_plans_are_refused(tiny_plan):
+    _, disc, _ = tiny_plan
     with pytest.raises(ValueError, match="one action"):
         PlanTracker(np.array([7]), disc)
     with pytest.raises(ValueError, match="max_correction"):
