@@ -384,6 +384,11 @@ def _max_agreement(prob: MarginProblem) -> float:
     return prob._max_agree
 
 
+# From this many states the k plans are factored one at a time: on the 128x128 gridworld
+# (64 features) that took 18 s against 34 s for the block-diagonal whole, whose ordering
+# fills far more; on the racetracks (5,000-6,000 states, 3 features) it made no difference.
+_PER_BLOCK_STATES = 10_000
+
 _SCALES: "weakref.WeakKeyDictionary[MDP, np.ndarray]" = weakref.WeakKeyDictionary()
 # The same model is often rebuilt as a new object (a reproduction's reward draws, a model
 # loaded again): scales are also kept by the model's content, for the last few models.
@@ -433,7 +438,7 @@ def feature_scale(mdp: MDP) -> np.ndarray:
     signs = [F] + ([-F] if np.any(F < 0) else [])
     best = np.zeros(mdp.n_features)
     for G in signs:
-        _, V = solve_many(mdp, G)
+        _, V = solve_many(mdp, G, per_block=mdp.n_states >= _PER_BLOCK_STATES)
         best = np.maximum(best, np.abs(V @ mdp.initial) * (1.0 - mdp.gamma))
     out = np.where(best > 1e-12 * np.maximum(peak, 1e-300), best, np.where(peak > 0, peak, 1.0))
     _SCALES[mdp] = out

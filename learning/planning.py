@@ -240,7 +240,8 @@ def plan(mdp: MDP, reward, *, fixed=None, init=None) -> np.ndarray:
 
 
 def solve_many(
-    mdp: MDP, rewards: np.ndarray, *, fixed=None, warm_sweeps: int = 150, max_iter: int = 10_000
+    mdp: MDP, rewards: np.ndarray, *, fixed=None, warm_sweeps: int = 150, max_iter: int = 10_000,
+    per_block: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Optimal policies for k reward vectors at once: rewards (S*A, k) or (S, A, k).
 
@@ -249,6 +250,9 @@ def solve_many(
     sweeps of batched value iteration (one sparse-dense product each), which brings policy
     iteration close to the optimum before the first exact solve; the result is exact
     regardless. Returns ``(actions (k, S), V (k, S))``; fixed states follow ``fixed``.
+    ``per_block`` factors each reward's system on its own (with the single-policy ordering)
+    instead of the block-diagonal whole: the same solutions to rounding, and 2-3x faster on
+    large models, where the whole matrix's COLAMD ordering fills far more.
     """
     warm_sweeps = integer("warm_sweeps", warm_sweeps, minimum=0)
     max_iter = integer("max_iter", max_iter, minimum=1)
@@ -294,7 +298,10 @@ def solve_many(
         block = np.repeat(np.arange(n), np.diff(P.indptr).reshape(n, S).sum(axis=1))
         Pb = sp.csr_matrix((P.data, P.indices + block * S, P.indptr), shape=(n * S, n * S))
         M = (sp.identity(n * S, format="csr") - mdp.gamma * Pb).tocsr()
-        Vn = BellmanFactor(M, block=True).values(r_pi.reshape(-1)).reshape(n, S)
+        if per_block:
+            Vn = np.vstack([BellmanFactor(M[i * S:(i + 1) * S, i * S:(i + 1) * S]).values(r_pi[i]) for i in range(n)])
+        else:
+            Vn = BellmanFactor(M, block=True).values(r_pi.reshape(-1)).reshape(n, S)
         V[active] = Vn
         Q = R[:, active].T.reshape(n, S, A) + mdp.gamma * (mdp.T @ Vn.T).T.reshape(n, S, A)
         best = np.argmax(Q, axis=2)

@@ -213,3 +213,17 @@ def test_lpal_auto_falls_back_to_highs_when_clarabel_and_columns_fail(monkeypatc
     mu, got = lp.max_margin_occupancy(d.mdp, vE, solver="auto")
     assert got == pytest.approx(want, rel=1e-7)
     assert mu.sum() == pytest.approx(1.0 / (1.0 - d.mdp.gamma), rel=1e-6)
+
+
+def test_solve_many_per_block_equals_the_joint_factorisation():
+    """Factoring each reward's system alone gives the same optimal values as the block-diagonal
+    whole (to rounding) and the same policies on a problem without ties."""
+    from learning.planning import solve_many
+
+    d = gridworld(8, 16, seed=3)
+    rng = np.random.default_rng(0)
+    R = rng.random((d.mdp.n_states * d.mdp.n_actions, 5))
+    a1, V1 = solve_many(d.mdp, R)
+    a2, V2 = solve_many(d.mdp, R, per_block=True)
+    np.testing.assert_allclose(V2, V1, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(a2, a1)
