@@ -290,7 +290,9 @@ def test_sigterm_mid_race_leaves_nothing_half_written(tmp_path):
     assert proc.poll() is None, proc.communicate()[1]  # still racing: the recording's temporary file exists
     time.sleep(0.5)
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    # Python runs the handler between bytecodes, so a long native call delays it; in two full
+    # suite runs on a busy 2-core machine the unwinding took over 60 s (cause not found yet)
+    _, err = proc.communicate(timeout=240)
     assert proc.returncode == 143, err
     assert "terminated" in err and "Traceback" not in err
     left = [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
