@@ -354,17 +354,15 @@ def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = 
 def _paired(rows: list[dict], n0: int, n1: int) -> str:
     """Bootstrapped MMP's per-seed paired difference in reward per step, n1 minus n0, with a 95 %
     t interval (empty with fewer than two seeds at both)."""
-    from scipy import stats
+    from experiments.paired import paired
 
     at = {n: {r["seed"]: r["reward_per_step"] for r in rows if r["method"] == BOOT_MMP and r["n_trajectories"] == n}
           for n in (n0, n1)}
-    seeds = sorted(set(at[n0]) & set(at[n1]))
-    if len(seeds) < 2:
+    if len(set(at[n0]) & set(at[n1])) < 2:
         return ""
-    d = np.array([at[n1][s] - at[n0][s] for s in seeds])
-    half = float(stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / np.sqrt(d.size))
-    return (f"; paired over {d.size} seeds: {d.mean():+.2f} per step, 95 % interval [{d.mean() - half:+.2f}, "
-            f"{d.mean() + half:+.2f}]" + (" (includes 0)" if d.mean() - half <= 0 <= d.mean() + half else ""))
+    p = paired(at[n1], at[n0])
+    return (f"; paired over {len(p.seeds)} seeds: {p.mean:+.2f} per step, 95 % interval [{p.low:+.2f}, "
+            f"{p.high:+.2f}]" + (" (includes 0)" if p.low <= 0 <= p.high else ""))
 
 
 def _prefers_walls(r: dict) -> bool:
