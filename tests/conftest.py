@@ -1,11 +1,9 @@
-"""One BLAS thread for the test run, as the `apprentice` command uses (see experiments/__init__.py)."""
+"""One BLAS thread for the test run, as the `apprentice` command uses: importing ``experiments``
+sets it (experiments/__init__.py), and must come before numpy's import."""
 
-import os
+import experiments  # noqa: F401
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
-import pytest  # noqa: E402  (after the thread setting, which must precede numpy's import)
+import pytest
 
 
 @pytest.fixture(scope="module")

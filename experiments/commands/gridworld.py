@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Callable
@@ -110,9 +109,6 @@ def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], execut
             finished(spec, result)
             progress.update(task, advance=1, description=f"{name} {spec.size}x{spec.size}/{spec.regions} seed {spec.seed}")
 
-        if executor.parallel:
-            # One BLAS/HiGHS thread per process: the parallelism is across runs.
-            os.environ.setdefault("OMP_NUM_THREADS", "1")
         executor.map(run, specs, lambda i, result: done(specs[i], result))
 
 
