@@ -138,6 +138,14 @@ class MarginProblem:
             self.idle = [self.idle[i] for i in keep]
 
 
+def _clarabel(P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, b: np.ndarray) -> tuple:
+    """Clarabel on min 1/2 x'Px + q'x subject to A x <= b: (solution, whether it solved)."""
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings).solve()
+    return sol, str(sol.status) in ("Solved", "AlmostSolved")
+
+
 def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: float) -> tuple[np.ndarray, np.ndarray]:
     """argmin_u rho/2 |u|^2 + max(0, max_j u.(phi_j - v) + L_j - c), through its dual.
 
@@ -153,10 +161,8 @@ def _qp(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, rho: flo
     # z >= 0 and sum z <= 1 as A z + s = b, s >= 0
     A = sp.csc_matrix(np.vstack([-np.eye(m), np.ones((1, m))]))
     b = np.r_[np.zeros(m), 1.0]
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
-    if str(sol.status) not in ("Solved", "AlmostSolved"):
+    sol, solved = _clarabel(P, q, A, b)
+    if not solved:
         # at small rho the dual's Gram matrix / rho can be too ill-conditioned for the
         # interior point (InsufficientProgress on racetrack Monte Carlo counts); the primal
         # keeps rho on the diagonal and solves those
@@ -174,10 +180,8 @@ def _qp_primal(phis: np.ndarray, margins: np.ndarray, v: np.ndarray, c: float, r
     q = np.r_[np.zeros(k), 1.0]
     A = sp.csc_matrix(np.vstack([np.hstack([phis - v, -np.ones((m, 1))]), np.r_[np.zeros(k), -1.0][None, :]]))
     b = np.r_[c - margins, 0.0]
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    sol = clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(m + 1)], settings).solve()
-    if str(sol.status) not in ("Solved", "AlmostSolved"):
+    sol, solved = _clarabel(P, q, A, b)
+    if not solved:
         raise SolverError(f"MMP cutting-plane QP failed: Clarabel status {dual_status} (dual), "
                           f"{sol.status} (primal)")
     return np.asarray(sol.x[:k]), np.clip(np.asarray(sol.z[:m]), 0.0, None)
