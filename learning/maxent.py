@@ -34,11 +34,11 @@ from typing import Callable
 import numpy as np
 
 from .mdp import MDP, expert_fixed
-from .planning import plan as hard_plan, solve
+from .planning import plan as hard_plan
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
 from .soft import SoftPlan, soft_feature_expectations, soft_solve
-from .trust import Trust, assess, policy_agreement, q_agreement, warn_if_untrusted
+from .trust import Trust, assess, expert_set_regret, policy_agreement, q_agreement, warn_if_untrusted
 from .validate import integer, non_negative, one_of, positive, real, vector
 
 METHODS = ("lbfgs", "adam")
@@ -180,18 +180,6 @@ def _trust(mdp: MDP, demos, w: np.ndarray, soft: SoftPlan, out: np.ndarray, poli
     return trust, expected
 
 
-def _expert_set_regret(mdp: MDP, w: np.ndarray, fixed) -> float | None:
-    """Per-step value the best policy in G_piE (Eq. 18) loses against the optimum under the
-    learned reward, over the reward's scale (as for bootstrapped MMP): exact plans, since
-    the soft values credit the fixed rows an entropy bonus no free row earns."""
-    r_scale = float(np.abs(mdp.F @ w).max()) if np.any(w) else 0.0
-    if r_scale == 0.0:
-        return None
-    free = solve(mdp, w)
-    consistent = solve(mdp, w, fixed=fixed, init=free)
-    return (free.value - consistent.value) * (1.0 - mdp.gamma) / r_scale
-
-
 def expert_counts_from_demonstrations(mdp: MDP, demos, expert_scale="occupancy") -> tuple[np.ndarray, float]:
     """Monte Carlo expert counts (Eq. 13) and the factor they were multiplied by.
 
@@ -330,7 +318,7 @@ def bootstrapped_maxent_irl(
             "soft_solves": free_counts.solves + expert_counts.solves, "demonstrated_states": visited,
             "expert_features": vE, "policy_features": v,
             "gradient_inf": float(np.max(np.abs(c * (v - vE) + l2 * w))), "soft_policy": p.policy}
-    regret = _expert_set_regret(mdp, w, fixed)
+    regret = expert_set_regret(mdp, w, fixed)
     trust, info["expected_agreement"] = _trust(mdp, demos, w, p, out, policy, history[-1], converged,
                                                "bootstrapped_maxent_irl", regret)
     return LearnerResult(policy=out, weights=w, iterations=its, objective=history,

@@ -24,7 +24,7 @@ from .mdp import MDP, empirical_policy, expert_fixed, with_initial
 from .planning import solve
 from .result import LearnerResult
 from .sampling import monte_carlo_feature_expectations
-from .trust import assess, q_agreement, warn_if_untrusted
+from .trust import assess, expert_set_regret, q_agreement, warn_if_untrusted
 from .validate import integer, non_negative, one_of, positive, real, vector
 
 OPTIMIZERS = ("dca", "subgradient")
@@ -153,11 +153,7 @@ def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost: float, 
 
 def _finish(mdp: MDP, demos, name, greedy, w, its, history, t0, info, converged, objective) -> LearnerResult:
     agree, ties = q_agreement(mdp, demos, greedy.Q)
-    regret = None
-    if name == "bootstrapped_mmp":
-        best_consistent = solve(mdp, w, fixed=expert_fixed(mdp, demos), init=greedy)
-        r_scale = float(np.abs(mdp.F @ w).max()) if np.any(w) else 0.0
-        regret = (greedy.value - best_consistent.value) * (1.0 - mdp.gamma) / r_scale if r_scale > 0 else None
+    regret = expert_set_regret(mdp, w, expert_fixed(mdp, demos), free=greedy) if name == "bootstrapped_mmp" else None
     trust = assess(objective, converged, agree, expert_set_regret=regret, ties=ties, weights=w)
     warn_if_untrusted(trust, name, stacklevel=4)
     return LearnerResult(policy=greedy.policy, weights=w, iterations=its, objective=list(history),

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mdp import MDP
+from .planning import Plan, solve
 
 # Below this action agreement a learner warns: a policy that takes fewer than half of the
 # demonstrated actions does not reproduce the demonstrator. Agreement below 1 is normal where
@@ -127,3 +128,16 @@ def warn_if_untrusted(trust: Trust, learner: str, *, stacklevel: int = 3) -> Non
     if trust.reasons:
         warnings.warn(f"{learner}: result not to be trusted: " + "; ".join(trust.reasons),
                       TrustWarning, stacklevel=stacklevel)
+
+
+def expert_set_regret(mdp: MDP, w: np.ndarray, fixed, free: Plan | None = None) -> float | None:
+    """Per-step value the best policy in G_piE (Eq. 18, the states of ``fixed`` forced) loses
+    against the optimum under the learned reward ``w``, over the reward's scale; None for
+    w = 0. Exact plans (``free``: the optimum if already solved), also for MaxEnt IRL, whose
+    soft values would credit the fixed rows an entropy bonus no free row earns."""
+    r_scale = float(np.abs(mdp.F @ w).max()) if np.any(w) else 0.0
+    if r_scale == 0.0:
+        return None
+    free = solve(mdp, w) if free is None else free
+    consistent = solve(mdp, w, fixed=fixed, init=free)
+    return (free.value - consistent.value) * (1.0 - mdp.gamma) / r_scale
