@@ -9,10 +9,13 @@ trajectories of 50 steps, the feature scale computed in the run); one 20-step de
 of each driving style on racetrack-1 with the rich basis (as ``--only styles``); and the
 learn stage of ``apprentice race`` (racetrack-1, one demonstration, its demonstration-aware
 estimated model, loaded from the model cache of ``$APPRENTICE_CACHE_DIR``). For each run it
-keeps the weights, the policy, the rho chosen, the number of exact plans and of DCA
-iterations, and the agreement of every rho tried. ``--compare`` fails (exit 1) when a weight
-or a policy entry differs by more than 1e-9 or a count or a choice differs at all, and prints
-the CPU seconds of every run beside the reference's.
+keeps the weights, the policy (and its Q values), the rho chosen, the number of exact plans
+and of DCA iterations, and the agreement of every rho tried. ``--compare`` fails (exit 1)
+when a weight differs by more than 1e-9, a count or a choice differs at all, or the policy
+differs in a state other than an exact tie: a state whose old and new actions have the same
+Q value (to 1e-9 of the value scale) under the weights, where the greedy plan's choice is
+decided by rounding (several wall-bound racetrack actions lead to equally valued cells). It
+prints the CPU seconds of every run beside the reference's and the tied states that differ.
 """
 
 from __future__ import annotations
@@ -101,6 +104,7 @@ def run(parts) -> dict[str, np.ndarray]:
             tag = f"{name}/{key}"
             out[f"{tag}/weights"] = np.asarray(res.weights, dtype=float)
             out[f"{tag}/policy"] = np.asarray(res.policy, dtype=float)
+            out[f"{tag}/Q"] = learning.solve(mdp, res.weights).Q
             out[f"{tag}/counts"] = np.array([res.info["rho"], res.info["plans"], res.iterations, len(res.info["path"])],
                                             dtype=float)
             out[f"{tag}/agreements"] = np.array([p["agreement"] for p in res.info["path"]], dtype=float)
@@ -110,11 +114,22 @@ def run(parts) -> dict[str, np.ndarray]:
     return out
 
 
-def compare(ref: dict, new: dict) -> list[str]:
-    """The differences beyond TOL (counts and choices: any difference)."""
-    bad = []
+def _tied(ref: dict, new: dict, key: str) -> tuple[int, bool]:
+    """(states whose policy rows differ, whether all of them are exact ties of Q)."""
+    old, value = ref[key], new[key]
+    states = np.flatnonzero(np.abs(old - value).max(axis=1) > TOL)
+    Q = ref.get(key[:-len("policy")] + "Q", new[key[:-len("policy")] + "Q"])
+    a_old, a_new = old[states].argmax(axis=1), value[states].argmax(axis=1)
+    gap = np.abs(Q[states, a_old] - Q[states, a_new])
+    return states.size, bool(np.all(gap <= TOL * max(1.0, float(np.abs(Q).max()))))
+
+
+def compare(ref: dict, new: dict) -> tuple[list[str], list[str]]:
+    """(the differences beyond TOL, counts and choices: any difference; the policy rows that
+    differ only at exact ties of Q)."""
+    bad, ties = [], []
     for key, value in new.items():
-        if key.endswith("/cpu"):
+        if key.endswith("/cpu") or key.endswith("/Q"):
             continue
         if key not in ref:
             bad.append(f"{key}: not in the reference")
@@ -125,11 +140,14 @@ def compare(ref: dict, new: dict) -> list[str]:
         elif key.endswith("/counts"):
             if not np.array_equal(old, value):
                 bad.append(f"{key}: {value.tolist()} against {old.tolist()}")
+        elif key.endswith("/policy") and float(np.max(np.abs(old - value))) > TOL:
+            n, tied = _tied(ref, new, key)
+            (ties if tied else bad).append(f"{key}: {n} states differ" + (", all exact ties of Q" if tied else ""))
         else:
             diff = float(np.max(np.abs(old - value))) if value.size else 0.0
             if diff > TOL:
                 bad.append(f"{key}: max |difference| {diff:.3g}")
-    return bad
+    return bad, ties
 
 
 def main(argv=None) -> int:
@@ -154,10 +172,13 @@ def main(argv=None) -> int:
     for key in new:
         if key.endswith("/cpu") and key in ref:
             print(f"{key[:-4]} | {float(ref[key]):.3f} | {float(new[key]):.3f}")
-    bad = compare(ref, new)
+    bad, ties = compare(ref, new)
+    for line in ties:
+        print("TIE:", line)
     for line in bad:
         print("DIFFERS:", line)
-    print("identical within 1e-9 (counts equal)" if not bad else f"{len(bad)} differences")
+    print(("identical within 1e-9 (counts equal" + (", policies up to exact ties)" if ties else ")"))
+          if not bad else f"{len(bad)} differences")
     return 1 if bad else 0
 
 

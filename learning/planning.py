@@ -65,6 +65,10 @@ _LU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=di
 # For the block-diagonal systems of solve_many the minimum-degree ordering of the whole
 # matrix costs more than it saves; COLAMD orders the blocks faster.
 _BLOCK_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0)
+# The ordering of a fast LU (``BellmanFactor(fast=True)``) on models of _KRYLOV_MIN_STATES states or
+# more: on the racetracks the minimum-degree ordering costs more than the factorisation it
+# orders (12 ms against 6 ms for COLAMD's, whose extra fill costs little in the solves).
+_FAST_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 
 
 # A warm-started Krylov solve must reach this relative residual to stand in for the LU.
@@ -73,6 +77,71 @@ _KRYLOV_MAXITER = 100
 # Below this many states SuperLU is faster than even a warm-started Krylov solve (gridworlds of
 # 256-2304 states are faster with the LU; the 5100/5900-state racetracks and 128x128 with Krylov).
 _KRYLOV_MIN_STATES = 4000
+
+
+def bicgstab(A: sp.spmatrix, b: np.ndarray, x0: np.ndarray, *, rtol: float, maxiter: int,
+             psolve=None) -> tuple[np.ndarray, int]:
+    """BiCGSTAB on A x = b from x0 to |b - A x| < rtol |b|: ``(x, info)``, info 0 when
+    converged, > 0 (the iterations) when not, < 0 on a breakdown; ``psolve(y)`` applies a
+    (right) preconditioner, an approximation of A^-1.
+
+    The same floating-point operations in the same order as ``scipy.sparse.linalg.bicgstab``
+    (so the same iterates), with the sparse products called directly.
+    """
+    x, info, _ = _bicgstab(A, b, x0, rtol=rtol, maxiter=maxiter, psolve=psolve)
+    return x, info
+
+
+def _bicgstab(A, b, x0, *, rtol: float, maxiter: int, psolve=None) -> tuple[np.ndarray, int, int]:
+    """:func:`bicgstab` with the number of iterations it took."""
+    identity = psolve is None
+    b = np.asarray(b, dtype=float).ravel()
+    x = np.array(x0, dtype=float).ravel()
+    bnrm2 = np.sqrt(b.dot(b))
+    if bnrm2 == 0:
+        return b, 0, 0
+    atol = float(rtol) * float(bnrm2)
+    # scipy's (Fortran-inherited) breakdown thresholds
+    rhotol = np.finfo(float).eps ** 2
+    omegatol = rhotol
+    rho_prev = omega = alpha = v = s = None
+    r = b - A @ x if x.any() else b.copy()
+    rtilde = r.copy()
+    for iteration in range(maxiter):
+        if np.sqrt(r.dot(r)) < atol:
+            return x, 0, iteration
+        rho = rtilde.dot(r)
+        if np.abs(rho) < rhotol:
+            return x, -10, iteration
+        if iteration > 0:
+            if np.abs(omega) < omegatol:
+                return x, -11, iteration
+            beta = (rho / rho_prev) * (alpha / omega)
+            p -= omega * v
+            p *= beta
+            p += r
+        else:
+            s = np.empty_like(r)
+            p = r.copy()
+        phat = p if identity else psolve(p)
+        v = A @ phat
+        rv = rtilde.dot(v)
+        if rv == 0:
+            return x, -11, iteration
+        alpha = rho / rv
+        r -= alpha * v
+        s[:] = r[:]
+        if np.sqrt(s.dot(s)) < atol:
+            x += alpha * phat
+            return x, 0, iteration
+        shat = s if identity else psolve(s)
+        t = A @ shat
+        omega = t.dot(s) / t.dot(t)
+        x += alpha * phat
+        x += omega * shat
+        r -= omega * t
+        rho_prev = rho
+    return x, maxiter, maxiter
 
 
 class BellmanFactor:
@@ -85,25 +154,33 @@ class BellmanFactor:
     so it converges in a few sparse products, cheaper on large models than SuperLU's
     factorisation of every new policy. If it does not get there within
     ``_KRYLOV_MAXITER`` iterations, or the system is small, the sparse LU (built once,
-    lazily) answers.
+    lazily) answers. ``fast``: on large models, order that LU for the cost of the
+    factorisation rather than for the least fill (the same solutions to rounding).
     """
 
-    def __init__(self, rows: sp.csr_matrix, *, block: bool = False):
+    def __init__(self, rows: sp.csr_matrix, *, block: bool = False, fast: bool = False):
         self._rows = rows
         self._block = block
+        self._fast = fast
         self._lu = None
 
     def _factor(self):
         if self._lu is None:
             n = self._rows.shape[0]
             MT = sp.csc_matrix((self._rows.data, self._rows.indices, self._rows.indptr), shape=(n, n))
-            self._lu = spla.splu(MT, **(_BLOCK_LU_OPTIONS if self._block else _LU_OPTIONS))
+            if self._block:
+                options = _BLOCK_LU_OPTIONS
+            elif self._fast and n >= _KRYLOV_MIN_STATES:
+                options = _FAST_LU_OPTIONS
+            else:
+                options = _LU_OPTIONS
+            self._lu = spla.splu(MT, **options)
         return self._lu
 
     def _krylov(self, A, b: np.ndarray, x0: np.ndarray | None) -> np.ndarray | None:
         if x0 is None or self._lu is not None or self._rows.shape[0] < _KRYLOV_MIN_STATES:
             return None
-        x, info = spla.bicgstab(A, b, x0=x0, rtol=_KRYLOV_RTOL, atol=0.0, maxiter=_KRYLOV_MAXITER)
+        x, info = bicgstab(A, b, x0, rtol=_KRYLOV_RTOL, maxiter=_KRYLOV_MAXITER)
         if info != 0 or not np.all(np.isfinite(x)):
             return None
         return x
@@ -115,8 +192,21 @@ class BellmanFactor:
 
     def occupancy(self, alpha: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         alpha = np.asarray(alpha, dtype=float)
-        x = self._krylov(self._rows.T, alpha, x0)
+        # M^T's own CSR: its products are the CSC transpose's, in the same order, at half the cost
+        x = self._krylov(_LazyTranspose(self._rows), alpha, x0)
         return _check_finite(self._factor().solve(alpha) if x is None else x)
+
+
+class _LazyTranspose:
+    """A^T for BiCGSTAB, converted to CSR at its first product (never if the LU answers)."""
+
+    def __init__(self, A: sp.csr_matrix):
+        self._A, self._T = A, None
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        if self._T is None:
+            self._T = self._A.T.tocsr()
+        return self._T @ x
 
 
 def bellman_rows(mdp: MDP) -> sp.csr_matrix:
@@ -170,13 +260,14 @@ def _initial_actions(mdp: MDP, r: np.ndarray, init) -> np.ndarray:
     raise ValueError(f"init must be actions ({S},) or a policy ({S}, {A}), got {init.shape}")
 
 
-def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) -> Plan:
+def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000, fast_lu: bool = False) -> Plan:
     """Optimal policy by policy iteration (exact sparse solves), optionally warm-started.
 
     ``fixed`` forces actions (or action distributions) in some states: the optimum is then
     over the policies that agree with it there, the set G_piE of Eq. 18. ``init`` is a
     previous Plan (its actions and values warm-start the iteration), actions (S,) or a
-    policy (S, A).
+    policy (S, A). ``fast_lu``: the sparse LUs of large models ordered for speed (see
+    :class:`BellmanFactor`), the same plan to rounding.
     """
     max_iter = integer("max_iter", max_iter, minimum=1)
     S, A = mdp.n_states, mdp.n_actions
@@ -205,7 +296,7 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
             M = _replace_rows(M, mix_states, B_mix)
             r_pi = r_pi.copy()
             r_pi[mix_states] = r_mix
-        lu = BellmanFactor(M)
+        lu = BellmanFactor(M, fast=fast_lu)
         V = lu.values(r_pi, V)
         Q = R + mdp.gamma * (mdp.T @ V).reshape(S, A)
         best = np.argmax(Q, axis=1)
