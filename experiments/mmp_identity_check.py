@@ -173,6 +173,9 @@ def main(argv=None) -> int:
         if key.endswith("/cpu") and key in ref:
             print(f"{key[:-4]} | {float(ref[key]):.3f} | {float(new[key]):.3f}")
     bad, ties = compare(ref, new)
+    diffs = [float(np.max(np.abs(ref[k] - v))) for k, v in new.items() if k.endswith("/weights") and k in ref
+             and ref[k].shape == v.shape]
+    print(f"largest |weight difference|: {max(diffs, default=0.0):.3g}")
     for line in ties:
         print("TIE:", line)
     for line in bad:

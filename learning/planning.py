@@ -330,6 +330,14 @@ def plan(mdp: MDP, reward, *, fixed=None, init=None) -> np.ndarray:
     return solve(mdp, reward, fixed=fixed, init=init).policy
 
 
+def _backup(mdp: MDP, R: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """R + gamma T V (S*A, k), in place of the product (the same numbers, no temporaries)."""
+    Q = mdp.T @ V
+    Q *= mdp.gamma
+    Q += R
+    return Q
+
+
 def solve_many(
     mdp: MDP, rewards: np.ndarray, *, fixed=None, warm_sweeps: int = 150, max_iter: int = 10_000,
     per_block: bool = False,
@@ -357,11 +365,11 @@ def solve_many(
     free[f_states] = False
     Vw = np.zeros((S, k))
     for _ in range(warm_sweeps):
-        Qw = (R + mdp.gamma * (mdp.T @ Vw)).reshape(S, A, k)
+        Qw = _backup(mdp, R, Vw).reshape(S, A, k)
         Vw = Qw.max(axis=1)
         if f_states.size:
             Vw[f_states] = np.einsum("na,nak->nk", f_rows, Qw[f_states])
-    Qw = (R + mdp.gamma * (mdp.T @ Vw)).reshape(S, A, k)
+    Qw = _backup(mdp, R, Vw).reshape(S, A, k)
     actions = np.argmax(Qw, axis=1).T.copy()  # (k, S)
     if f_states.size:
         actions[:, f_states] = np.argmax(f_rows, axis=1)
@@ -386,12 +394,15 @@ def solve_many(
             P = _replace_rows(P, fix_pos, sp.vstack([P_fixed] * n).tocsr())
             r_pi[:, f_states] = r_fixed[active]
         P = P.tocsr()
-        block = np.repeat(np.arange(n), np.diff(P.indptr).reshape(n, S).sum(axis=1))
-        Pb = sp.csr_matrix((P.data, P.indices + block * S, P.indptr), shape=(n * S, n * S))
-        M = (sp.identity(n * S, format="csr") - mdp.gamma * Pb).tocsr()
         if per_block:
-            Vn = np.vstack([BellmanFactor(M[i * S:(i + 1) * S, i * S:(i + 1) * S]).values(r_pi[i]) for i in range(n)])
+            # each reward's I - gamma P_pi from its own rows (a row slice, no 2-D indexing)
+            eye = sp.identity(S, format="csr")
+            Vn = np.vstack([BellmanFactor((eye - mdp.gamma * P[i * S:(i + 1) * S]).tocsr()).values(r_pi[i])
+                            for i in range(n)])
         else:
+            block = np.repeat(np.arange(n), np.diff(P.indptr).reshape(n, S).sum(axis=1))
+            Pb = sp.csr_matrix((P.data, P.indices + block * S, P.indptr), shape=(n * S, n * S))
+            M = (sp.identity(n * S, format="csr") - mdp.gamma * Pb).tocsr()
             Vn = BellmanFactor(M, block=True).values(r_pi.reshape(-1)).reshape(n, S)
         V[active] = Vn
         Q = R[:, active].T.reshape(n, S, A) + mdp.gamma * (mdp.T @ Vn.T).T.reshape(n, S, A)
