@@ -66,8 +66,11 @@ _LU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=di
 # matrix costs more than it saves; COLAMD orders the blocks faster.
 _BLOCK_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0)
 # The ordering of a fast LU (``BellmanFactor(fast=True)``) on models of _KRYLOV_MIN_STATES states or
-# more: on the racetracks the minimum-degree ordering costs more than the factorisation it
-# orders (12 ms against 6 ms for COLAMD's, whose extra fill costs little in the solves).
+# more whose matrix has a dense column (a state entered from more than sqrt(S) others, such as a
+# racetrack's restart after a crash or the finish): the minimum-degree ordering of A + A^T then
+# costs more than the factorisation it orders (12 ms against 6 ms with COLAMD on the racetracks,
+# whose extra fill costs little in the solves). Grid-like models keep the minimum-degree
+# ordering (on the 128x128 gridworld COLAMD's took 48 ms against 29 ms).
 _FAST_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 
 
@@ -154,8 +157,8 @@ class BellmanFactor:
     so it converges in a few sparse products, cheaper on large models than SuperLU's
     factorisation of every new policy. If it does not get there within
     ``_KRYLOV_MAXITER`` iterations, or the system is small, the sparse LU (built once,
-    lazily) answers. ``fast``: on large models, order that LU for the cost of the
-    factorisation rather than for the least fill (the same solutions to rounding).
+    lazily) answers. ``fast``: on large models with a dense column, order that LU for the
+    cost of the factorisation rather than for the least fill (the same solutions to rounding).
     """
 
     def __init__(self, rows: sp.csr_matrix, *, block: bool = False, fast: bool = False):
@@ -170,7 +173,7 @@ class BellmanFactor:
             MT = sp.csc_matrix((self._rows.data, self._rows.indices, self._rows.indptr), shape=(n, n))
             if self._block:
                 options = _BLOCK_LU_OPTIONS
-            elif self._fast and n >= _KRYLOV_MIN_STATES:
+            elif self._fast and n >= _KRYLOV_MIN_STATES and _has_dense_column(self._rows):
                 options = _FAST_LU_OPTIONS
             else:
                 options = _LU_OPTIONS
@@ -195,6 +198,12 @@ class BellmanFactor:
         # M^T's own CSR: its products are the CSC transpose's, in the same order, at half the cost
         x = self._krylov(_LazyTranspose(self._rows), alpha, x0)
         return _check_finite(self._factor().solve(alpha) if x is None else x)
+
+
+def _has_dense_column(rows: sp.csr_matrix) -> bool:
+    """Whether some column of the matrix holds more than sqrt(n) entries."""
+    n = rows.shape[0]
+    return rows.nnz > 0 and int(np.bincount(rows.indices, minlength=n).max()) > np.sqrt(n)
 
 
 class _LazyTranspose:

@@ -7,7 +7,7 @@ import scipy.sparse.linalg as spla
 import learning
 import models
 from learning.domains.racetrack import racetrack
-from learning.planning import BellmanFactor, bicgstab
+from learning.planning import BellmanFactor, _has_dense_column, bicgstab
 
 
 def _bellman(n: int, seed: int) -> sp.csr_matrix:
@@ -31,8 +31,11 @@ def test_bicgstab_takes_scipys_iterates_bit_for_bit():
 
 
 def test_the_fast_lu_solves_the_same_systems_to_rounding():
-    M = _bellman(5000, 4)  # above the size where the fast ordering applies
-    b = np.random.default_rng(5).random(5000)
+    n = 5000  # above the size where the fast ordering applies
+    restart = sp.csr_matrix((np.full(n, 0.001), (np.arange(n), np.zeros(n, dtype=int))), shape=(n, n))
+    M = (_bellman(n, 4) - restart).tocsr()  # every state may jump to state 0: a dense column
+    assert _has_dense_column(M) and not _has_dense_column(_bellman(n, 4))
+    b = np.random.default_rng(5).random(n)
     exact, fast = BellmanFactor(M), BellmanFactor(M, fast=True)
     assert np.allclose(fast.values(b), exact.values(b), rtol=1e-12, atol=0.0)
     assert np.allclose(fast.occupancy(b), exact.occupancy(b), rtol=1e-12, atol=0.0)
