@@ -33,6 +33,7 @@ from typing import Callable
 
 import numpy as np
 
+from .chain_solver import ChainSolver
 from .mdp import MDP, expert_fixed
 from .planning import plan as hard_plan
 from .result import LearnerResult
@@ -43,37 +44,46 @@ from .validate import integer, non_negative, one_of, positive, real, vector
 
 METHODS = ("lbfgs", "adam")
 POLICIES = ("soft", "greedy")
+# linear_solver: how each soft policy's Bellman system is solved (learning.chain_solver).
+_CHAIN_OPTIONS = {"auto": {}, "krylov": {"min_states": 0}}
+LINEAR_SOLVERS = ("auto", "krylov", "lu")
 
 
 class _SoftCounts:
-    """w -> (soft plan, exact counts v_pi(w)), warm-starting each solve from the last V."""
+    """w -> (soft plan, exact counts v_pi(w)), warm-starting each solve from the last V.
+
+    The solves share a :class:`ChainSolver` (``linear_solver`` of the learners).
+    """
 
     # The soft solve's relative residual tolerance. The counts are those of the last evaluated
     # policy, whose error is about the square root of the residual (Newton), so the gradient
     # is accurate to ~1e-6 at 1e-12; the extra precision costs at most one more solve.
     TOL = 1e-12
 
-    def __init__(self, mdp: MDP, temperature: float, fixed=None, fixed_entropy: str = "own"):
+    def __init__(self, mdp: MDP, temperature: float, fixed=None, fixed_entropy: str = "own",
+                 linear_solver: str = "auto"):
         self.mdp, self.temperature, self.fixed, self.fixed_entropy = mdp, temperature, fixed, fixed_entropy
+        self.chain = None if linear_solver == "lu" else ChainSolver(**_CHAIN_OPTIONS[linear_solver])
         self.V: np.ndarray | None = None
         self.solves = 0
         self.last: SoftPlan | None = None
 
     def __call__(self, w: np.ndarray) -> tuple[SoftPlan, np.ndarray]:
         p = soft_solve(self.mdp, self.mdp.F @ w, temperature=self.temperature, fixed=self.fixed,
-                       fixed_entropy=self.fixed_entropy, init=self.V, tol=self.TOL)
+                       fixed_entropy=self.fixed_entropy, init=self.V, tol=self.TOL, chain=self.chain)
         self.V, self.last = p.V, p
         self.solves += p.iterations
         return p, soft_feature_expectations(self.mdp, p)
 
 
 def _check_options(mdp: MDP, temperature: float, l2: float, method: str, iterations: int, step_size: float,
-                   tol: float, policy: str, init) -> np.ndarray:
+                   tol: float, policy: str, init, linear_solver: str) -> np.ndarray:
     for name, val in (("temperature", temperature), ("step_size", step_size), ("tol", tol)):
         positive(name, val)
     non_negative("l2", l2)
     one_of("method", method, METHODS)
     one_of("policy", policy, POLICIES)
+    one_of("linear_solver", linear_solver, LINEAR_SOLVERS)
     integer("iterations", iterations, minimum=1)
     return np.zeros(mdp.n_features) if init is None else vector("init", init, mdp.n_features)
 
@@ -217,6 +227,7 @@ def maxent_irl(
     expert_scale="occupancy",
     policy: str = "soft",
     init: np.ndarray | None = None,
+    linear_solver: str = "auto",
 ) -> LearnerResult:
     """Discounted maximum causal entropy IRL: weights w whose soft-optimal policy matches
     the expert's feature counts.
@@ -231,12 +242,16 @@ def maxent_irl(
     ``"adam"`` (``iterations`` steps of size ``step_size``). Stops when the per-step
     feature-frequency mismatch (plus the L2 term) is below ``tol`` in sup norm.
     ``policy``: return the soft policy (``"soft"``) or the greedy optimum of the learned
-    reward (``"greedy"``, by ``learning.plan``). With ``demos``, ``.trust`` holds the trust
+    reward (``"greedy"``, by ``learning.plan``). ``linear_solver``: how each soft policy is
+    evaluated (Eq. 5 and its transpose), ``"lu"`` (a sparse LU per policy), ``"krylov"``
+    (warm-started BiCGSTAB to a relative residual of 1e-14, the LU as its fallback; see
+    ``learning.chain_solver``) or ``"auto"`` (Krylov from 4000 states, where soft policies'
+    LUs fill most); all give the same values to rounding. With ``demos``, ``.trust`` holds the trust
     report (:mod:`learning.trust`; a :class:`learning.TrustWarning` when the policy takes
     fewer demonstrated actions than the threshold, or w = 0).
     """
     start = time.perf_counter()
-    w0 = _check_options(mdp, temperature, l2, method, iterations, step_size, tol, policy, init)
+    w0 = _check_options(mdp, temperature, l2, method, iterations, step_size, tol, policy, init, linear_solver)
     if (demos is None) == (expert_features is None):
         raise ValueError("give exactly one of demos or expert_features")
     if expert_features is None:
@@ -244,7 +259,7 @@ def maxent_irl(
     else:
         v_E = vector("expert_features", expert_features, mdp.n_features)
         scale = 1.0
-    counts = _SoftCounts(mdp, temperature)
+    counts = _SoftCounts(mdp, temperature, linear_solver=linear_solver)
     c = 1.0 - mdp.gamma
 
     def fun(w: np.ndarray) -> tuple[float, np.ndarray]:
@@ -280,6 +295,7 @@ def bootstrapped_maxent_irl(
     policy: str = "soft",
     init: np.ndarray | None = None,
     fixed_entropy: str = "max",
+    linear_solver: str = "auto",
 ) -> LearnerResult:
     """MaxEnt IRL with the analytic bootstrapping of section 5: the expert's counts are, at
     each w, the exact counts of the best soft policy under w that follows the empirical
@@ -295,12 +311,13 @@ def bootstrapped_maxent_irl(
     ``.trust`` as for ``maxent_irl``, with ``expert_set_regret`` as for bootstrapped MMP.
     """
     start = time.perf_counter()
-    w0 = _check_options(mdp, temperature, l2, method, iterations, step_size, tol, policy, init)
+    w0 = _check_options(mdp, temperature, l2, method, iterations, step_size, tol, policy, init, linear_solver)
     one_of("fixed_entropy", fixed_entropy, ("own", "max"))
     fixed = expert_fixed(mdp, demos)
     visited = fixed.states
-    free_counts = _SoftCounts(mdp, temperature)
-    expert_counts = _SoftCounts(mdp, temperature, fixed=fixed, fixed_entropy=fixed_entropy)
+    free_counts = _SoftCounts(mdp, temperature, linear_solver=linear_solver)
+    expert_counts = _SoftCounts(mdp, temperature, fixed=fixed, fixed_entropy=fixed_entropy,
+                                linear_solver=linear_solver)
     c = 1.0 - mdp.gamma
 
     def fun(w: np.ndarray) -> tuple[float, np.ndarray]:

@@ -37,6 +37,7 @@ from scipy.special import xlogy
 
 from .flow import bellman_matrix, feature_counts, state_action_occupancy
 from .mdp import MDP, FixedRows, fixed_rows
+from .chain_solver import ChainFactor, ChainSolver
 from .planning import BellmanFactor
 from .validate import integer, non_negative, one_of, positive
 
@@ -57,7 +58,7 @@ class SoftPlan(NamedTuple):
     value: float
     residual: float
     iterations: int
-    factor: BellmanFactor
+    factor: BellmanFactor | ChainFactor
 
 
 def _softmax(Q: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
@@ -78,6 +79,7 @@ def soft_solve(
     init: np.ndarray | None = None,
     tol: float = 1e-9,
     max_iter: int = 200,
+    chain: ChainSolver | None = None,
 ) -> SoftPlan:
     """Solve the soft Bellman equation for ``reward`` (weights (k,) or a table (S, A)).
 
@@ -85,7 +87,10 @@ def soft_solve(
     soft counterpart of G_piE (Eq. 18). ``init``: values V (S,) to warm-start from (e.g.
     the previous gradient step's). ``fixed_entropy``: ``"own"`` or ``"max"`` (module docstring).
     Stops when the sup-norm soft Bellman residual is below
-    ``tol * max(1, |V|_inf)``.
+    ``tol * max(1, |V|_inf)``. ``chain``: a :class:`learning.chain_solver.ChainSolver` shared
+    by a sequence of nearby solves (the steps of an optimiser), which then evaluates each
+    policy by a Krylov solve preconditioned with an earlier LU instead of a new sparse LU
+    (the same values to its relative residual, 1e-13); None factorises every policy.
     """
     tau = positive("temperature", temperature)
     one_of("fixed_entropy", fixed_entropy, ("own", "max"))
@@ -97,6 +102,7 @@ def soft_solve(
     max_credit = fixed_entropy == "max" and f_states.size > 0
     free = np.ones(S, dtype=bool)
     free[f_states] = False
+    V = None
     if init is None:
         Q = R.copy()
     else:
@@ -104,6 +110,7 @@ def soft_solve(
         if V0.shape != (S,) or not np.all(np.isfinite(V0)):
             raise ValueError(f"init must be finite values of shape ({S},), got {V0.shape}")
         Q = R + mdp.gamma * (mdp.T @ V0).reshape(S, A)
+        V = V0
     pi, _ = _softmax(Q, tau)
     pi[f_states] = f_rows
     for it in range(1, max_iter + 1):
@@ -111,8 +118,12 @@ def soft_solve(
         r_pi = (pi * R).sum(axis=1) - tau * xlogy(pi, pi).sum(axis=1)
         if max_credit:
             r_pi[f_states] = (f_rows * R[f_states]).sum(axis=1) + tau * np.log(A)
-        factor = BellmanFactor(bellman_matrix(mdp, pi))
-        V = factor.values(r_pi)
+        if chain is None:
+            factor = BellmanFactor(bellman_matrix(mdp, pi))
+            V = factor.values(r_pi)
+        else:
+            factor = chain.factor(bellman_matrix(mdp, pi))
+            V = factor.values(r_pi, V)
         Q = R + mdp.gamma * (mdp.T @ V).reshape(S, A)
         new_pi, soft_max = _softmax(Q, tau)
         # Fixed rows satisfy their own (linear) equation exactly; only free rows have a residual.
