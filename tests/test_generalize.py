@@ -265,6 +265,38 @@ def test_regression_lp_optimum_matches_a_direct_cvxpy_model(solver):
     np.testing.assert_allclose(ours.sum(axis=1) - mdp.gamma * inflow_ours, mdp.initial, atol=1e-7)
 
 
+def test_regression_lp_without_the_unreachable_states_has_the_full_lps_optimum():
+    """States no flow reaches get no columns; the optimum is that of the LP on every (s, a)."""
+    import cvxpy as cp
+
+    from learning.generalize.regression import _regression_lp, polynomial_features, regression_occupancy
+
+    dom = gridworld(6, 4, seed=3)
+    one = dom.mdp
+    S, A = one.n_states, one.n_actions
+    # Two copies of the grid side by side; the start is in the first, so the second is unreachable.
+    T = sp.block_diag([one.T] * 2).tocsr()  # row (S + s) * A + a: state s of the second copy
+    mdp = learning.MDP(T, sp.vstack([one.F, one.F]).tocsr(), np.concatenate([one.initial, np.zeros(S)]), one.gamma,
+                       n_actions=A)
+    coordinates = np.vstack([dom.coordinates, dom.coordinates + [6.0, 0.0]])
+    stochastic = np.random.default_rng(2).dirichlet(np.ones(A), size=2 * S)
+    demos = learning.sample_trajectories(mdp, stochastic, 3, 15, seed=7)
+    phi = polynomial_features(coordinates, 2)
+    lp = _regression_lp(mdp, demos, phi)
+    assert lp.flow.shape[0] == S and lp.states.shape[0] == 2 * S  # flow rows of the first copy only
+
+    empirical, visited = learning.empirical_policy(mdp, demos)
+    mu, theta = cp.Variable((2 * S, A), nonneg=True), cp.Variable(phi.shape[1])
+    d = cp.sum(mu, axis=1)
+    inflow = mdp.T_transposed.toarray() @ cp.reshape(mu, (2 * S * A,), order="C")
+    constraints = [d - mdp.gamma * inflow == mdp.initial] + [mu[s, :] == empirical[s] * d[s] for s in visited]
+    best = cp.Problem(cp.Minimize(cp.norm1(d - phi @ theta)), constraints).solve(solver=cp.CLARABEL)
+    for solver in ("clarabel", "highs"):
+        ours, coefficients = regression_occupancy(mdp, demos, coordinates=coordinates, solver=solver)
+        assert np.abs(ours.sum(axis=1) - phi @ coefficients).sum() == pytest.approx(best, rel=1e-6)
+        assert np.all(ours[S:] == 0.0)
+
+
 def test_regression_falls_back_to_highs_when_clarabel_stops_short(monkeypatch):
     module = importlib.import_module("learning.generalize.regression")
 

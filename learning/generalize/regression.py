@@ -15,6 +15,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
+from scipy.sparse.csgraph import breadth_first_order
 
 from ..flow import flow_rows, state_indicator
 from ..mdp import MDP, empirical_policy
@@ -81,13 +82,17 @@ class _RegressionLP:
 
     x has one column per (unvisited state, action) and one per demonstrated state, whose
     column is the expert's action mixture: mu(s, .) = pi^E(s, .) x_s is exactly "S^E follows
-    the expert", without the rows and fixed columns that saying it on mu would take.
+    the expert", without the rows and fixed columns that saying it on mu would take. Only
+    states reachable from alpha's support (through these columns) get columns and flow rows:
+    on the others every flow has mu = 0 (their rows of Eq. 5 are a homogeneous system with the
+    invertible M^T of a substochastic chain), so the LP is the same with a smaller KKT system;
+    their misfit rows stay, with sum_a mu(s, a) = 0.
     """
 
-    flow: sp.csr_matrix      # (S, n) Eq. 5's rows in x
+    flow: sp.csr_matrix      # (R, n) Eq. 5's rows of the R reachable states, in x
     states: sp.csr_matrix    # (S, n) sum_a mu(s, a) in x
     phi: np.ndarray          # (S, p) the polynomial features
-    initial: np.ndarray      # (S,) alpha
+    initial: np.ndarray      # (R,) alpha on the reachable states
     columns: sp.csr_matrix   # (S*A, n) mu = columns @ x
 
 
@@ -103,18 +108,33 @@ def _regression_lp(mdp: MDP, demos, phi: np.ndarray) -> _RegressionLP:
     n = n_free + visited.size
     columns = sp.csr_matrix((weight[used], (pairs[used], column[used])), shape=(S * A, n))
     state_of = np.concatenate([np.repeat(free, A), visited])
+    reachable = _reachable(mdp, columns, state_of)
+    keep = reachable[state_of]
+    columns, state_of = columns[:, keep].tocsr(), state_of[keep]
     states = state_indicator(state_of, S)
-    flow = flow_rows(mdp, states, columns)
-    return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float), columns)
+    flow = flow_rows(mdp, states, columns)[np.flatnonzero(reachable)]
+    return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float)[reachable], columns)
+
+
+def _reachable(mdp: MDP, columns: sp.csr_matrix, state_of: np.ndarray) -> np.ndarray:
+    """(S,) bool: the states some flow of the LP's columns reaches from alpha's support."""
+    S = mdp.n_states
+    step = (state_indicator(state_of, S) @ (columns.T @ mdp.T)).tocsr()  # (S, S): s -> s' by a column of s
+    step.data[:] = 1.0
+    reached = np.zeros(S, dtype=bool)
+    for start in np.flatnonzero(np.asarray(mdp.initial) > 0):
+        if not reached[start]:
+            reached[breadth_first_order(step, start, directed=True, return_predecessors=False)] = True
+    return reached
 
 
 def _equalities(lp: _RegressionLP) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
-    """The 2S equality rows over [x | theta | e+ | e-], their right-hand side and the cost."""
+    """The R + S equality rows over [x | theta | e+ | e-], their right-hand side and the cost."""
     S, p = lp.phi.shape
-    n = lp.flow.shape[1]
+    R, n = lp.flow.shape
     eye = sp.identity(S, format="csr")
     rows = sp.vstack([
-        sp.hstack([lp.flow, sp.csr_matrix((S, p + 2 * S))]),
+        sp.hstack([lp.flow, sp.csr_matrix((R, p + 2 * S))]),
         sp.hstack([lp.states, -sp.csr_matrix(lp.phi), -eye, eye]),
     ]).tocsc()
     return rows, np.concatenate([lp.initial, np.zeros(S)]), np.concatenate([np.zeros(n + p), np.ones(2 * S)])
@@ -122,7 +142,7 @@ def _equalities(lp: _RegressionLP) -> tuple[sp.csc_matrix, np.ndarray, np.ndarra
 
 def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
     S, p = lp.phi.shape
-    n = lp.flow.shape[1]
+    R, n = lp.flow.shape
     n_var = n + p + 2 * S
     signed = np.concatenate([np.arange(n), n + p + np.arange(2 * S)])  # x, e+, e- >= 0
     nonneg = sp.csr_matrix((-np.ones(signed.size), (np.arange(signed.size), signed)), shape=(signed.size, n_var))
@@ -131,11 +151,12 @@ def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
     rhs = np.concatenate([rhs, np.zeros(signed.size)])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    # Clarabel's "auto" picks the multithreaded faer factorisation from a few thousand states,
-    # which is slower than QDLDL on the racetrack's KKT systems and no faster on grids.
-    settings.direct_solve_method = "qdldl"
+    # faer's supernodal LDL on one thread factorises the KKT systems faster than QDLDL (1.5x on
+    # the estimated racetrack-1 model); its multithreaded mode, Clarabel's "auto", is slower.
+    settings.direct_solve_method = "faer"
+    settings.max_threads = 1
     solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
-                                      [clarabel.ZeroConeT(2 * S), clarabel.NonnegativeConeT(signed.size)], settings).solve()
+                                      [clarabel.ZeroConeT(R + S), clarabel.NonnegativeConeT(signed.size)], settings).solve()
     if solution.status != clarabel.SolverStatus.Solved:
         # Only a numerically hard LP gets here; the simplex route is slower but exact.
         try:
