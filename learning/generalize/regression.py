@@ -46,9 +46,9 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, sol
     """Generalise pi^E with the section 7.2 regression LP (sparse). Returns (S, A).
 
     The policy is Eq. 12 of the LP's occupancy (uniform where mu(s) = 0), and exactly the
-    empirical pi^E on S^E. ``solver`` is "clarabel" (interior point, the default; it
-    returns a point inside the optimal face, and falls back to HiGHS if it does not reach
-    its tolerances) or "highs" (dual simplex: an optimal vertex, several times slower on
+    empirical pi^E on S^E. ``solver`` is "clarabel" (interior point on the LP's dual, the
+    default; it returns a point inside the optimal face, and falls back to HiGHS if it does
+    not reach its tolerances) or "highs" (dual simplex: an optimal vertex, several times slower on
     large grids). Both reach the same optimal misfit, but where the optimum is not unique they
     return different optimal occupancies, hence different policies. Raises ValueError on
     bad input and RuntimeError naming the solvers' status if the LP fails.
@@ -141,30 +141,41 @@ def _equalities(lp: _RegressionLP) -> tuple[sp.csc_matrix, np.ndarray, np.ndarra
 
 
 def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
+    """The LP by Clarabel through its dual, whose multipliers are the primal (x, theta).
+
+    The dual, max alpha . u s.t. flow^T u + states^T v <= 0, phi^T v = 0, -1 <= v <= 1, has one
+    variable per reachable state and per state (u, v) instead of one per column and misfit
+    sign: its KKT systems are half the size (on the estimated racetrack-1 model 1.3x faster
+    to solve than the primal's). x is the multiplier of the column rows, theta minus that of
+    phi^T v = 0.
+    """
     S, p = lp.phi.shape
     R, n = lp.flow.shape
-    n_var = n + p + 2 * S
-    signed = np.concatenate([np.arange(n), n + p + np.arange(2 * S)])  # x, e+, e- >= 0
-    nonneg = sp.csr_matrix((-np.ones(signed.size), (np.arange(signed.size), signed)), shape=(signed.size, n_var))
-    rows, rhs, cost = _equalities(lp)
-    constraints = sp.vstack([rows, nonneg]).tocsc()
-    rhs = np.concatenate([rhs, np.zeros(signed.size)])
+    eye = sp.identity(S, format="csr")
+    constraints = sp.vstack([
+        sp.hstack([sp.csr_matrix((p, R)), sp.csr_matrix(lp.phi.T)]),
+        sp.hstack([lp.flow.T, lp.states.T]),
+        sp.hstack([sp.csr_matrix((S, R)), eye]),
+        sp.hstack([sp.csr_matrix((S, R)), -eye]),
+    ]).tocsc()
+    rhs = np.concatenate([np.zeros(p + n), np.ones(2 * S)])
+    cost = np.concatenate([-lp.initial, np.zeros(S)])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    # faer's supernodal LDL on one thread factorises the KKT systems faster than QDLDL (1.5x on
-    # the estimated racetrack-1 model); its multithreaded mode, Clarabel's "auto", is slower.
+    # faer's supernodal LDL on one thread factorises these KKT systems 2x faster than QDLDL on
+    # the estimated racetrack-1 model; its multithreaded mode, Clarabel's "auto", is slower.
     settings.direct_solve_method = "faer"
     settings.max_threads = 1
-    solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
-                                      [clarabel.ZeroConeT(R + S), clarabel.NonnegativeConeT(signed.size)], settings).solve()
+    solution = clarabel.DefaultSolver(sp.csc_matrix((R + S, R + S)), cost, constraints, rhs,
+                                      [clarabel.ZeroConeT(p), clarabel.NonnegativeConeT(n + 2 * S)], settings).solve()
     if solution.status != clarabel.SolverStatus.Solved:
         # Only a numerically hard LP gets here; the simplex route is slower but exact.
         try:
             return _solve_highs(lp)
         except RuntimeError as error:
             raise RuntimeError(f"regression LP failed: Clarabel status {solution.status}; {error}") from None
-    x = np.asarray(solution.x)
-    return x[:n], x[n:n + p].copy()
+    multipliers = np.asarray(solution.z)
+    return multipliers[p:p + n], -multipliers[:p]
 
 
 def _solve_highs(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
