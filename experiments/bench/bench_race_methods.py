@@ -88,27 +88,30 @@ def run(quick: bool = False) -> str:
 
 # Profiles of the learn stage in this process (cProfile and process_time on the race's
 # learning inputs: the demonstration-aware racetrack-1 model, 5900 states, one demonstration
-# of 23 steps), 2026-12-16, load average 9-14 on 2 cores.
+# of 23 steps), 2026-12-16, load average 4-6 on 2 cores.
 WHERE_THE_TIME_GOES = [
-    "Where the time goes, for the methods over the target and the default (one profiled run each, same "
+    "Where the time goes, for the methods that were over the target (one profiled run each, same "
     "inputs, CPU seconds):",
     "",
-    "- bootstrapped MaxEnt IRL (74 s): 20 L-BFGS iterations, 29 objective evaluations, each two soft "
-    "solves (free and G_piE), 297 exact soft-policy evaluations in all; every one is a sparse LU of "
-    "I - gamma P_pi, where a soft policy mixes all 5 actions' successors (61,000 non-zeros) and the LU "
-    "fills to 1.5-1.7 million: SuperLU's factorisation is 96 % of the run. Two speed-ups were measured on "
-    "the recorded systems: COLAMD ordering (fill 1.44 M, 1.6x faster factorisation) and GMRES "
-    "preconditioned by the LU of the previous matrix of the same chain (refactorising 9 times in 90 "
-    "solves; 2.5x with COLAMD), both agreeing with the direct solves to 2e-14. Neither is applied: the "
-    "learners' numerics are frozen to 1e-9, and with COLAMD alone MaxEnt IRL's weights moved by 1.4e-8 "
-    "and bootstrapped MaxEnt IRL's by 3.3e-6 on a 16x16 gridworld with 64 regions (L-BFGS stops at a "
-    "gradient of 1e-5, so a rounding change can shift its last step). Even 2.5x would leave it near 30 s.",
-    "- regression and lpal+regression (22 s): one Clarabel interior-point solve of the section 7.2 LP "
-    "(29,500 + 11,800 variables) is 99.9 % of it. Its optimum is an interior point of a non-unique "
-    "optimal face, so another solver or setting changes the returned policy; not changed.",
-    "- MaxEnt IRL (9.4 s): as bootstrapped MaxEnt IRL, one soft solve per evaluation: 11 L-BFGS "
-    "iterations, 48 soft-policy evaluations, each a sparse LU.",
-    "- bootstrapped MMP, the default (4.8 s): 60 exact plans; warm-started BiCGSTAB solves 2.1 s (229 "
-    "reach 1e-13, 3 fall back to the LU), 70 sparse LU factorisations 1.7 s, the feature scale "
-    "(`learning.margin.feature_scale`, one batched plan per feature) 0.4 s; the first start's fit was trusted, so no restart ran.",
+    "- bootstrapped MaxEnt IRL (5.6 s; 68 s with a sparse LU per soft policy): 20 L-BFGS iterations, "
+    "29 objective evaluations, 297 exact soft-policy evaluations. A soft policy mixes all 5 actions' "
+    "successors and its LU fills to 1.5-1.7 million non-zeros (0.12-0.19 s each); warm-started BiCGSTAB "
+    "reaches a relative residual of 1e-14 in 50-110 sparse products (10-20 ms), because the spectrum of "
+    "gamma P_pi stays in the disc of radius gamma whatever the policy (`learning.chain_solver`, "
+    "`linear_solver=\"auto\"`: Krylov from 4000 states, the LU below and as fallback). The LU of an earlier "
+    "policy as preconditioner was measured and rejected: each application costs 1.7 ms (26 products) and "
+    "a stale factor saves fewer iterations than that (34 s in all). Same optimum: the L-BFGS path is the "
+    "same (20 iterations, 29 evaluations), final objective -0.0570982262789 both ways, |w| difference "
+    "5e-10 (MaxEnt IRL: 1e-11); on 16x16 to 48x48 gridworlds (64 regions) the LU stays the default.",
+    "- MaxEnt IRL (0.9 s; 9.2 s with the LU): 11 L-BFGS iterations, 48 soft-policy evaluations, 61 "
+    "BiCGSTAB solves.",
+    "- regression and lpal+regression (LP 7.0 s; 19 s before): one Clarabel interior-point solve of the "
+    "section 7.2 LP. Now on its reachable states only (4669 of 5900 states, 23,253 of 29,408 columns: "
+    "elsewhere every flow is 0), through its dual (one variable per reachable state and per state, the "
+    "primal x its multipliers: half the KKT size) and with faer's LDL on one thread (QDLDL: 15.3 s on the "
+    "same dual); 29 iterations, optimal misfit 52.6287020 (HiGHS: 52.6287021). Measured and not taken: "
+    "HiGHS IPM 22 s (with crossover), 18.7 s without; the primal with faer 9.3 s; an epigraph form "
+    "(t >= |misfit|) 10.8 s. lpal+regression adds the Eq. 5 counts (0.4 s) and LPAL (0.8 s). The "
+    "optimum is not unique and the returned interior point moved within the optimal face (racetrack-1: "
+    "policy rows up to 0.025 apart, occupancy L1 difference 0.0013 of 100).",
 ]
