@@ -245,8 +245,8 @@ def maxent_irl(
     reward (``"greedy"``, by ``learning.plan``). ``linear_solver``: how each soft policy is
     evaluated (Eq. 5 and its transpose), ``"lu"`` (a sparse LU per policy), ``"krylov"``
     (warm-started BiCGSTAB to a relative residual of 1e-14, the LU as its fallback; see
-    ``learning.chain_solver``) or ``"auto"`` (Krylov from 4000 states, where soft policies'
-    LUs fill most); all give the same values to rounding. With ``demos``, ``.trust`` holds the trust
+    ``learning.chain_solver``) or ``"auto"`` (Krylov from 4000 states, where it was the
+    faster on the gridworlds and racetracks measured); all give the same values to rounding. With ``demos``, ``.trust`` holds the trust
     report (:mod:`learning.trust`; a :class:`learning.TrustWarning` when the policy takes
     fewer demonstrated actions than the threshold, or w = 0).
     """
