@@ -17,6 +17,7 @@ import os
 import pkgutil
 import signal
 import sys
+import threading
 import traceback
 import warnings
 
@@ -60,6 +61,21 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
+def _redeliver_swallowed(hook_args, chained=sys.__unraisablehook__) -> None:
+    """sys.unraisablehook: a signal's exception raised inside a finaliser (``__del__``, a
+    weakref callback) is printed and dropped by Python, and the run would go on as if never
+    signalled, so the signal is sent again shortly, once the finaliser has returned; other
+    unraisable exceptions go to ``chained``."""
+    exc = hook_args.exc_value
+    if isinstance(exc, KeyboardInterrupt):
+        signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+        timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+        timer.daemon = True
+        timer.start()
+        return
+    chained(hook_args)
+
+
 def _expected_errors() -> tuple[type[BaseException], ...]:
     """Bad input, the file system, memory, the learners' solver failure and a missing
     executor backend (if loaded: the CLI does not import them just to name their errors)."""
@@ -98,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = lambda hook_args: _redeliver_swallowed(hook_args, previous_hook)
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:  # the reader went away (`| head`): stop quietly
@@ -116,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
+        sys.unraisablehook = previous_hook
 
 
 if __name__ == "__main__":

@@ -290,8 +290,9 @@ def test_sigterm_mid_race_leaves_nothing_half_written(tmp_path):
     assert proc.poll() is None, proc.communicate()[1]  # still racing: the recording's temporary file exists
     time.sleep(0.5)
     proc.send_signal(signal.SIGTERM)
-    # Python runs the handler between bytecodes, so a long native call delays it; in two full
-    # suite runs on a busy 2-core machine the unwinding took over 60 s (cause not found yet)
+    # Python runs the handler between bytecodes, so a long native call delays it; a signal that
+    # lands in a finaliser is re-sent (test_sigterm_inside_a_finaliser_still_terminates), the
+    # likely cause of two runs that had not exited 60 s after SIGTERM on a busy machine
     _, err = proc.communicate(timeout=240)
     assert proc.returncode == 143, err
     assert "terminated" in err and "Traceback" not in err
@@ -412,3 +413,32 @@ def test_cli_prints_warnings_on_one_line(monkeypatch):
     with pytest.raises(SystemExit):
         cli.main(["--version"])
     assert w.formatwarning(UserWarning("a  long\n  message"), UserWarning, "f.py", 3) == "warning: a long message\n"
+
+
+_SWALLOWED_SIGNAL = """
+import argparse, os, signal, sys, time
+from experiments import cli
+
+class Finaliser:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)  # arrives while a finaliser runs: Python drops its exception
+        time.sleep(0.01)
+
+def job(args):
+    Finaliser()
+    for _ in range(200):  # 10 s: the run would go on to the end if the signal were lost
+        time.sleep(0.05)
+    return 0
+
+parser = argparse.ArgumentParser()
+parser.set_defaults(func=job)
+cli.build_parser = lambda: parser
+sys.exit(cli.main([]))
+"""
+
+
+def test_sigterm_inside_a_finaliser_still_terminates(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", _SWALLOWED_SIGNAL], cwd=tmp_path, capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
+    assert proc.returncode == 143, proc.stderr
+    assert "terminated" in proc.stderr
