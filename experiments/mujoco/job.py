@@ -43,6 +43,7 @@ from experiments.preflight import check_input_file, check_output_dir, check_outp
 from experiments.registry import Context, method as find_method
 from learning.domains.racetrack import FEATURE_NAMES, TRUE_WEIGHTS
 from learning.resources import require_fits
+from learning.trust import assess, policy_agreement, reassess, untrusted_message
 from sim.driving import demonstrations_metadata
 
 COMPARED = registry.COMPARED.key  # results.json key of the method always raced beside the chosen one
@@ -408,17 +409,29 @@ def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, st
             t0, c0 = time.perf_counter(), time.process_time()
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", learning.TrustWarning)
-                policy, weights = m.run(mdp, shown.pairs, ctx)
-            for w in caught:  # pass the other warnings on
+                out = m.learn(mdp, shown.pairs, ctx)
+            seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+            for w in caught:  # pass the other warnings on; the trust report is judged again below
                 if not issubclass(w.category, learning.TrustWarning):
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-            runs.append(PolicyRun(slot, policy, {
-                "method": m.name, "key": m.key, "label": m.label, "learn_seconds": time.perf_counter() - t0,
-                "learn_cpu_seconds": time.process_time() - c0,
-                "weights": None if weights is None else [float(x) for x in weights],
-                "trust_warnings": [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)]}))
+            trust, messages = learned_trust(out, mdp, shown.pairs, m.key)
+            runs.append(PolicyRun(slot, out.policy, {
+                "method": m.name, "key": m.key, "label": m.label, "learn_seconds": seconds, "learn_cpu_seconds": cpu,
+                "weights": None if out.weights is None else [float(x) for x in out.weights],
+                "agreement": trust.agreement, "explained_agreement": trust.explained_agreement,
+                "value_agreement": trust.value_agreement, "trust_warnings": messages}))
             st.advance()
     return runs
+
+
+def learned_trust(out: "registry.Learned", mdp, demos, learner: str) -> tuple[learning.Trust, list[str]]:
+    """A method's trust report judged by what the model can tell apart
+    (:func:`learning.trust.reassess`: the value agreement of a learned reward, else the
+    explained agreement of the policy, instead of the bare action agreement, which a
+    discretised continuous command makes ambiguous), and its warning lines (none if trusted)."""
+    first = out.trust if out.trust is not None else assess(float("nan"), True, policy_agreement(mdp, demos, out.policy))
+    trust = reassess(first, mdp, demos, out.policy, out.weights)
+    return trust, [untrusted_message(trust, learner)] if trust.reasons else []
 
 
 def _race(cfg: RaceConfig, env, disc, runs: list[PolicyRun], recorder, stages: Stages) -> None:
