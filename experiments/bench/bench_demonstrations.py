@@ -17,8 +17,9 @@ racetrack-1, 10 seeds x 10 demonstrations (DEMOS); the uniform model is the cach
   command actions (the behaviour before the demonstration-aware model), raced for 20 MuJoCo
   episodes (seeds 0-19) beside the demonstrator's own 20 episodes on the same seeds, with
   the warnings ``apprentice race --demonstrations FILE`` would print for it (the learner's
-  ``learning.TrustWarning`` and the race's own check against the expert table,
-  ``experiments.mujoco.job.race_check``).
+  trust report as the race judges it, ``experiments.mujoco.job.learned_trust``, and the race's
+  own check against the expert table, ``experiments.mujoco.job.race_check``), beside the
+  warning the learner itself emits (``learning.TrustWarning``, by the bare action agreement).
 
 Targets: zero-probability share <= 2 %; the learned table finishes >= 0.99 of its episodes
 at a reward per step no lower than the demonstrator's; in every seed at 1 and 10
@@ -33,12 +34,12 @@ import time
 
 import numpy as np
 
+from learning.trust import AGREEMENT_THRESHOLD, VALUE_AGREEMENT_THRESHOLD
+
 TITLE = "Continuous demonstrations: model fit and the default learner in MuJoCo"
 SEEDS = tuple(range(100, 110))
-# The numbers of demonstrations measured: the finish-or-warn target's 10 (its 1, with 5, was
-# measured by the previous run of this bench on the same learner default; see the git history
-# of docs/benchmarks.md), on a machine too busy for all three in one run.
-DEMOS = (10,)
+# The numbers of demonstrations measured: the finish-or-warn target's.
+DEMOS = (1, 10)
 FINISH_OR_WARN = (1, 10)  # the numbers of demonstrations of the finish-or-warn target
 # The numbers of demonstrations at which the default learner also learns on the uniform model
 # with the command actions (the behaviour before the demonstration-aware model): none in the
@@ -58,7 +59,7 @@ def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, e
     import abstraction
     import learning
     import sim
-    from experiments.mujoco.job import race_check
+    from experiments.mujoco.job import learned_trust, race_check
     from abstraction.evaluation import measure_episodes
     from abstraction.fit import demonstration_fit, infer_actions, outcome_probabilities
     from experiments.registry import Context
@@ -94,14 +95,18 @@ def _case(env, cenv, driver, domain, report, disc, learner, seed: int, n: int, e
         t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", learning.TrustWarning)
-            policy, _ = learner.run(model, demos, ctx)
+            out = learner.learn(model, demos, ctx)
         row[f"{name}_learn_seconds"] = time.perf_counter() - t0
+        policy = out.policy
+        trust, judged = learned_trust(out, model, demos, learner.key)
+        row[f"{name}_agreement"], row[f"{name}_explained"] = trust.agreement, trust.explained_agreement
+        row[f"{name}_value"] = float("nan") if trust.value_agreement is None else trust.value_agreement
+        row[f"{name}_learner_warnings"] = [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)]
         runs = measure_episodes(sim.drive(env, abstraction.TablePolicy(policy, disc), episodes=episodes, seed=0),
                                 gamma=0.99)
         row[f"{name}_rps"], row[f"{name}_finish"] = runs.reward_per_step, runs.finish_rate
         raced = {"reward_per_step": runs.reward_per_step, "finish_rate": runs.finish_rate}
-        row[f"{name}_warnings"] = [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)] \
-            + race_check(raced, expert)
+        row[f"{name}_warnings"] = judged + race_check(raced, expert)
     return row
 
 
@@ -132,7 +137,7 @@ def _two_axis_share(P, steps, disc) -> float:
     return float(np.mean(np.all(before != after, axis=1)))
 
 
-JOBS = 2  # worker processes over the (seed, n) cases
+JOBS = 1  # worker processes over the (seed, n) cases (the machine is shared)
 _STATE: dict = {}
 
 
@@ -208,10 +213,14 @@ def _finish_or_warn(rows: list[dict]) -> str:
     if not parts:
         return ""
     flagged = sum(1 for r in rows if r["aware_warnings"])
+    own = sum(1 for r in rows if r["aware_learner_warnings"])
     return (f"Finish-or-warn target (bootstrapped MMP finishes >= {TARGET_FINISH} of its episodes in every seed, or "
             "`apprentice race` warns): " + "; ".join(parts) + f" ({'meets' if not silent else 'misses'}). "
             f"Warnings printed on {flagged}/{len(rows)} cases in all"
-            + (": " + "; ".join(sorted({w for r in rows for w in r["aware_warnings"]})) if flagged else "") + ".")
+            + (": " + "; ".join(sorted({w for r in rows for w in r["aware_warnings"]})) if flagged else "") + ". "
+            f"The learner's own TrustWarning (the bare action agreement against "
+            f"{AGREEMENT_THRESHOLD:.0%}, which the race replaces by the value agreement against "
+            f"{VALUE_AGREEMENT_THRESHOLD:.0%}) fires on {own}/{len(rows)} cases.")
 
 
 def _report(rows: list[dict], learner: str, episodes: int, expert: dict, load_before: float,
@@ -235,7 +244,9 @@ def _report(rows: list[dict], learner: str, episodes: int, expert: dict, load_be
         ])
     per_seed = [[r["seed"], r["n"], r["steps"], _pct(r["zero_uniform_command"]), _pct(r["zero_aware_held_out"]),
                  f"{r['aware_seconds']:.2f}", f"{r['demonstrator_rps']:.2f}",
-                 f"{r['aware_rps']:.2f}", f"{r['aware_finish']:.2f}", "yes" if r["aware_warnings"] else "no",
+                 f"{r['aware_rps']:.2f}", f"{r['aware_finish']:.2f}",
+                 f"{r['aware_agreement']:.2f} / {r['aware_explained']:.2f} / {_num(r['aware_value'])}",
+                 "yes" if r["aware_learner_warnings"] else "no", "yes" if r["aware_warnings"] else "no",
                  _num(r["uniform_rps"]), _num(r["uniform_finish"])]
                 for r in rows]
     meets = [r for r in rows if r["aware_finish"] >= TARGET_FINISH and r["aware_rps"] >= r["demonstrator_rps"]]
@@ -278,10 +289,14 @@ def _report(rows: list[dict], learner: str, episodes: int, expert: dict, load_be
         "no re-estimation from the visited states can produce them; only observing them (the prior) does. The rest "
         "change one axis or none but end where no rollout from the states the given demonstrations visited ended.",
         "",
-        "Per seed:",
+        "Per seed (agreement: the share of demonstrated actions the learned table takes; of demonstrated "
+        "transitions it reproduces, `learning.trust.explained_agreement`; of demonstrated actions the learned "
+        "reward rates within one step's reward of its best, `learning.trust.value_agreement`, the race's test):",
         "",
         markdown_table(["seed", "demos", "steps", "zero, uniform", "zero, aware, held-out", "aware s",
-                        "demonstrator r/step", "aware r/step", "aware finish", "aware warns", "uniform r/step",
+                        "demonstrator r/step", "aware r/step", "aware finish",
+                        "aware agreement: actions / transitions / value", "learner warns (actions)",
+                        "race warns", "uniform r/step",
                         "uniform finish"],
                        per_seed),
         "",

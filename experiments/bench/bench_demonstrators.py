@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from learning.trust import AGREEMENT_THRESHOLD, VALUE_AGREEMENT_THRESHOLD
+
 TITLE = "Any demonstrator: the learned table finishes as well as the demonstrator, or the race warns"
 DEMOS = (1, 5)
 EPISODES = 20
@@ -73,6 +75,8 @@ def _case(name: str, env, ctl, meta: dict, n: int, episodes: int, workdir: Path)
             "learned_rps": learned["reward_per_step"], "learned_finish": learned["finish_rate"],
             "expert_rps": res["expert"]["reward_per_step"], "learn_seconds": learned["learn_seconds"],
             "weights": learned.get("weights"), "warnings": warnings,
+            "agreement": (learned["agreement"], learned["explained_agreement"], learned["value_agreement"]),
+            "learner_warned": bool(learned.get("learner_trust_warnings")),
             "verdict": "meets" if ok else ("warns" if warnings else "SILENT")}
 
 
@@ -100,7 +104,9 @@ def _report(rows: list[dict], episodes: int, load_before: float, load_after: flo
 
     table = [[r["demonstrator"], r["n"], f"{r['demo_finished']}/{r['n']}", f"{r['own_rps']:.2f}",
               f"{r['own_finish']:.2f}", f"{r['learned_rps']:.2f}", f"{r['learned_finish']:.2f}",
-              f"{r['learned_rps'] / r['own_rps']:.3f}", r["verdict"],
+              f"{r['learned_rps'] / r['own_rps']:.3f}",
+              " / ".join("-" if x is None else f"{x:.2f}" for x in r["agreement"]),
+              "yes" if r["learner_warned"] else "no", r["verdict"],
               "; ".join(r["warnings"]) if r["warnings"] else "-"] for r in rows]
     silent = [r for r in rows if r["verdict"] == "SILENT"]
     counts = {v: sum(r["verdict"] == v for r in rows) for v in ("meets", "warns", "SILENT")}
@@ -110,11 +116,20 @@ def _report(rows: list[dict], episodes: int, load_before: float, load_after: flo
         "--no-compare` with the defaults (demonstration-aware model, bootstrapped MMP); the demonstrator drives the "
         f"same {episodes} seeded episodes. 'meets': the learned table finishes >= {TARGET_FINISH} at a reward per "
         "step >= the demonstrator's; 'warns': it does not, and the race printed the warning in the last column; "
-        "'SILENT': neither.",
+        "'SILENT': neither. Agreement: the share of demonstrated actions the learned table takes, of demonstrated "
+        "transitions it reproduces (`learning.trust.explained_agreement`) and of demonstrated actions its reward "
+        "rates within one step's reward of its best (`learning.trust.value_agreement`, the race's test, threshold "
+        f"{VALUE_AGREEMENT_THRESHOLD:.0%}); 'learner warns (actions)': the learner's own TrustWarning by the bare "
+        f"action agreement (threshold {AGREEMENT_THRESHOLD:.0%}), which the race replaces.",
         "",
         markdown_table(["demonstrator", "demos", "demos finished", "demonstrator r/step", "demonstrator finish",
-                        "learned r/step", "learned finish", "÷ demonstrator", "verdict", "race warning"], table),
+                        "learned r/step", "learned finish", "÷ demonstrator",
+                        "agreement: actions / transitions / value", "learner warns (actions)", "verdict",
+                        "race warning"], table),
         "",
+        f"The learner's own action-agreement warning fires on {sum(r['learner_warned'] for r in rows)}/{len(rows)} "
+        "cases; the race's trust warning (value agreement) on "
+        f"{sum(any('not to be trusted' in w for w in r['warnings']) for r in rows)}/{len(rows)}. "
         f"Target (every demonstrator that finishes every episode, 1 or 5 demonstrations: meets or warns): "
         f"{counts['meets']} meet, {counts['warns']} warn, {counts['SILENT']} silent "
         f"({'meets' if not silent else 'misses'})."

@@ -419,7 +419,9 @@ def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, st
                 "method": m.name, "key": m.key, "label": m.label, "learn_seconds": seconds, "learn_cpu_seconds": cpu,
                 "weights": None if out.weights is None else [float(x) for x in out.weights],
                 "agreement": trust.agreement, "explained_agreement": trust.explained_agreement,
-                "value_agreement": trust.value_agreement, "trust_warnings": messages}))
+                "value_agreement": trust.value_agreement, "trust_warnings": messages,
+                "learner_trust_warnings": [str(w.message) for w in caught
+                                           if issubclass(w.category, learning.TrustWarning)]}))
             st.advance()
     return runs
 
