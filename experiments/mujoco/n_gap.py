@@ -20,6 +20,7 @@ Run: ``python -m experiments.mujoco.n_gap --seeds 10 --n 1 10 --episodes 20 --ou
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -132,6 +133,8 @@ def report(rows: list[dict], command: str, episodes: int) -> str:
                         "distance to expert, model", "visited states acting otherwise than the expert"], table),
         "",
         f"Paired over seeds, n = {hi} minus n = {lo}: learned reward per step {pair(lambda r: r['learned']['reward_per_step'])}; "
+        f"the expert table itself on the same two sets of episodes (the grid's run seeds depend on n) "
+        f"{pair(lambda r: r['expert']['reward_per_step'])}; "
         f"learned minus expert on the same episodes {pair(margin)}; distance to the expert's feature "
         f"expectations in MuJoCo {pair(dist['mujoco'])}, in the model {pair(dist['model'])}.",
     ])
@@ -142,12 +145,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..SEEDS-1 of the grid")
     parser.add_argument("--n", type=int, nargs="+", default=[1, 10], help="numbers of demonstrations")
     parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--output", type=Path, required=True, help="Markdown file to write")
+    parser.add_argument("--output", type=Path, required=True,
+                        help="Markdown file to write (the measured rows beside it, as OUTPUT with .json)")
+    parser.add_argument("--rows", type=Path, help="rewrite the section from rows a previous run saved (no rerun)")
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.episodes < 1 or min(args.n) < 1 or max(args.n) > 10:
         parser.error("--seeds and --episodes must be >= 1, --n in 1..10 (the grid's demonstrations)")
     command = (f"python -m experiments.mujoco.n_gap --seeds {args.seeds} --n {' '.join(map(str, args.n))} "
                f"--episodes {args.episodes} --output {args.output}")
+    if args.rows is not None:
+        rows = json.loads(args.rows.read_text())
+        text = report(rows, command, args.episodes) + "\n"
+        atomic_write_text(args.output, text)
+        print(text)
+        return 0
     rows = []
     for n in args.n:
         for seed in range(args.seeds):
@@ -157,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['expert']['reward_per_step']:.3f} differs {r['differs_from_expert']:.2f}", flush=True)
     text = report(rows, command, args.episodes) + "\n"
     atomic_write_text(args.output, text)
-    atomic_write_text(args.output.with_suffix(".json"), __import__("json").dumps(rows, indent=1) + "\n")
+    atomic_write_text(args.output.with_suffix(".json"), json.dumps(rows, indent=1) + "\n")
     print(text)
     return 0
 
