@@ -81,12 +81,14 @@ def test_demonstrators_report_flags_a_silent_case():
     from experiments.bench import bench_demonstrators as b
 
     base = dict(n=1, demo_finished=1, own_rps=10.0, own_finish=1.0, learned_finish=1.0, weights=None,
-                expert_rps=12.0, learn_seconds=1.0)
+                expert_rps=12.0, learn_seconds=1.0, agreement=(0.3, 0.4, 1.0), learner_warned=True)
     rows = [dict(base, demonstrator="a", learned_rps=11.0, warnings=[], verdict="meets"),
             dict(base, demonstrator="b", learned_rps=9.0, warnings=[], verdict="SILENT")]
     text = b._report(rows, 20, 0.0, 0.0)
     assert "1 meet, 0 warn, 1 silent (misses)" in text
     assert "1 meet, 0 warn, 0 silent (meets)" in b._report(rows[:1], 20, 0.0, 0.0)
+    assert "| 0.30 / 0.40 / 1.00 | yes |" in text
+    assert "action-agreement warning fires on 2/2 cases; the race's trust warning (value agreement) on 0/2" in text
 
 
 def test_unusual_drivers_finish_and_repeat_with_the_seed():

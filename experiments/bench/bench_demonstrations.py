@@ -213,7 +213,7 @@ def _finish_or_warn(rows: list[dict]) -> str:
     if not parts:
         return ""
     flagged = sum(1 for r in rows if r["aware_warnings"])
-    own = sum(1 for r in rows if r["aware_learner_warnings"])
+    own = sum(1 for r in rows if r.get("aware_learner_warnings"))
     return (f"Finish-or-warn target (bootstrapped MMP finishes >= {TARGET_FINISH} of its episodes in every seed, or "
             "`apprentice race` warns): " + "; ".join(parts) + f" ({'meets' if not silent else 'misses'}). "
             f"Warnings printed on {flagged}/{len(rows)} cases in all"
