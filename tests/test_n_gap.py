@@ -28,7 +28,7 @@ def test_the_section_splits_the_n_gap_into_episode_seeds_and_policy():
     text = report(rows, "cmd", 20)
     assert text.startswith("## n = 10 against n = 1")
     assert "learned reward per step -0.20 " in text  # n = 10 minus n = 1, both seeds -0.2
-    assert "the same two sets of episodes (the grid's run seeds depend on n) -0.10 " in text
+    assert "the expert table itself on the two n's episodes -0.10 " in text
     assert "learned minus expert on the same episodes -0.10 " in text
     with pytest.raises(ValueError):
         report([_row(0, 1, 1.0, 1.0), _row(1, 10, 1.0, 1.0)], "cmd", 20)  # no seed common to both n

@@ -6,7 +6,9 @@ driven in MuJoCo for ``max_trajectories`` demonstration episodes, each cut to th
 20 decision steps on racetrack 1 (section 7.5); for n = 1..N the four learners of Fig. 7
 (Monte Carlo MMP, bootstrapped MMP, Monte Carlo LPAL, bootstrapped LPAL) learn from the
 first n on the estimated model, and each table policy is driven in MuJoCo (sampled: LPAL's are stochastic, Eq. 12) for
-``episodes`` seeded episodes (the same seeds for every method). Measured per run: reward
+``episodes`` seeded episodes, the same episodes for every method and every n of a seed
+(:func:`episode_seed`: common random numbers, so a difference between two n or two methods
+is the policies', not the episodes'); the expert drives every seed's episodes. Measured per run: reward
 per step (total reward / steps), steps to the finish (a truncated episode counts
 ``max_steps``), wall contacts per step, finish rate, and the model's predicted values.
 """
@@ -81,6 +83,11 @@ def _demos(track: str, samples: int, seed: int, n: int):
     return [d[:DEMO_LENGTH.get(track, 20)] for d in abstraction.discretize_demonstrations(trajs, disc)]
 
 
+def episode_seed(seed: int) -> int:
+    """The seed of a grid seed's MuJoCo episodes, shared by every method and n of that seed."""
+    return 10_000 * (seed + 1)
+
+
 def _group(args) -> list[dict]:
     """All methods for one (seed, n): learn, then race each policy in MuJoCo."""
     import abstraction
@@ -99,7 +106,7 @@ def _group(args) -> list[dict]:
         learned = entry.learn(mdp, demos, ctx)
         policy, weights = learned.policy, learned.weights
         seconds = time.process_time() - t0
-        run_seed = 10_000 * (seed + 1) + 100 * n
+        run_seed = episode_seed(seed)
         # LPAL's policy is stochastic by construction (Eq. 12): drive it as learned, by sampling
         # (MMP's deterministic tables sample to their single action), and predict that policy.
         table = abstraction.TablePolicy(policy, disc, mode="sample", seed=run_seed)
@@ -112,13 +119,15 @@ def _group(args) -> list[dict]:
     return rows
 
 
-def _expert_row(track: str, samples: int, episodes: int) -> dict:
+def _expert_row(track: str, samples: int, episodes: int, seeds: int) -> dict:
+    """The expert table over every seed's episodes (the learners' own, :func:`episode_seed`)."""
     import abstraction
     import sim
     from abstraction.evaluation import predict_episode
 
     env, disc, _, report, expert = _setup(track, samples)
-    trajs = sim.drive(env, abstraction.TablePolicy(expert, disc), episodes=episodes, seed=10_000)
+    trajs = [t for s in range(seeds)
+             for t in sim.drive(env, abstraction.TablePolicy(expert, disc), episodes=episodes, seed=episode_seed(s))]
     pred = predict_episode(report.domain, expert, horizon=MAX_STEPS)
     return dict(track=track, method="expert", label="expert", seed="", n_trajectories="", learn_cpu_seconds="",
                 **_measure(trajs), predicted_reward_per_step=pred.reward_per_step, predicted_finish_rate=pred.finish_rate,
@@ -229,7 +238,10 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpa
         "* Evaluation is in MuJoCo, per episode (start at rest in the start cell, end at the finish or after "
         f"{MAX_STEPS} steps), not the paper's 1000 trials of 30 steps with restarts in the discrete model; reward "
         "per step is total reward over steps, so a finishing episode scores (5 (T - 1) + 200) / T. Learned tables "
-        "are sampled, so LPAL's stochastic policies (Eq. 12) run as learned.",
+        "are sampled, so LPAL's stochastic policies (Eq. 12) run as learned. Every method and n of a seed drives "
+        "the same seeded episodes, and the expert drives all seeds' episodes, so comparisons across n and "
+        "methods are paired on the episodes (`experiments/mujoco/n_gap.py` splits a difference into the "
+        "episodes' part and the policies').",
         "* The paper's \"off-roads per step\" is our wall contacts per step (sim's reward-0 event).",
         "* MMP runs with the learners' defaults: cutting planes and DCA on the regularised loss of Eqs. 8/17, "
         "the regulariser chosen by agreement with the demonstrated actions (`learning.margin`); no step constant.",
@@ -409,7 +421,7 @@ def reproduce(args: argparse.Namespace) -> int:
         command += " --methods " + " ".join(keys)
     command += backend_flags(args)
     line = stamp(command)
-    expert = _expert_row(args.track, args.samples, max(episodes, 20))
+    expert = _expert_row(args.track, args.samples, episodes, seeds)
 
     def setup_line() -> str:
         return (f"Setup: {args.track}; {seeds} seed(s); n = 1..{n_max} demonstrations of "

@@ -66,7 +66,7 @@ def cell(seed: int, n: int, episodes: int, track: str = "racetrack-1", samples: 
     t0 = time.process_time()
     learned = registry.BOOTSTRAPPED_MMP.learn(mdp, demos, ctx)
     cpu = time.process_time() - t0
-    run_seed = 10_000 * (seed + 1) + 100 * n  # figure._group's seeds: the grid's own episodes
+    run_seed = figure.episode_seed(seed)  # the grid's own episodes
     out = {"seed": seed, "n": n, "learn_cpu_seconds": cpu, "weights": [float(x) for x in learned.weights]}
     runs = {}
     for name, policy in (("learned", learned.policy), ("expert", expert)):
@@ -133,7 +133,7 @@ def report(rows: list[dict], command: str, episodes: int) -> str:
                         "distance to expert, model", "visited states acting otherwise than the expert"], table),
         "",
         f"Paired over seeds, n = {hi} minus n = {lo}: learned reward per step {pair(lambda r: r['learned']['reward_per_step'])}; "
-        f"the expert table itself on the same two sets of episodes (the grid's run seeds depend on n) "
+        f"the expert table itself on the two n's episodes "
         f"{pair(lambda r: r['expert']['reward_per_step'])}; "
         f"learned minus expert on the same episodes {pair(margin)}; distance to the expert's feature "
         f"expectations in MuJoCo {pair(dist['mujoco'])}, in the model {pair(dist['model'])}.",
