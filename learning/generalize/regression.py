@@ -15,6 +15,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
+from scipy.sparse.csgraph import breadth_first_order
 
 from ..flow import flow_rows, state_indicator
 from ..mdp import MDP, empirical_policy
@@ -45,9 +46,9 @@ def regression(mdp: MDP, demos, *, coordinates: np.ndarray, degree: int = 2, sol
     """Generalise pi^E with the section 7.2 regression LP (sparse). Returns (S, A).
 
     The policy is Eq. 12 of the LP's occupancy (uniform where mu(s) = 0), and exactly the
-    empirical pi^E on S^E. ``solver`` is "clarabel" (interior point, the default; it
-    returns a point inside the optimal face, and falls back to HiGHS if it does not reach
-    its tolerances) or "highs" (dual simplex: an optimal vertex, several times slower on
+    empirical pi^E on S^E. ``solver`` is "clarabel" (interior point on the LP's dual, the
+    default; it returns a point inside the optimal face, and falls back to HiGHS if it does
+    not reach its tolerances) or "highs" (dual simplex: an optimal vertex, several times slower on
     large grids). Both reach the same optimal misfit, but where the optimum is not unique they
     return different optimal occupancies, hence different policies. Raises ValueError on
     bad input and RuntimeError naming the solvers' status if the LP fails.
@@ -81,13 +82,17 @@ class _RegressionLP:
 
     x has one column per (unvisited state, action) and one per demonstrated state, whose
     column is the expert's action mixture: mu(s, .) = pi^E(s, .) x_s is exactly "S^E follows
-    the expert", without the rows and fixed columns that saying it on mu would take.
+    the expert", without the rows and fixed columns that saying it on mu would take. Only
+    states reachable from alpha's support (through these columns) get columns and flow rows:
+    on the others every flow has mu = 0 (their rows of Eq. 5 are a homogeneous system with the
+    invertible M^T of a substochastic chain), so the LP is the same with a smaller KKT system;
+    their misfit rows stay, with sum_a mu(s, a) = 0.
     """
 
-    flow: sp.csr_matrix      # (S, n) Eq. 5's rows in x
+    flow: sp.csr_matrix      # (R, n) Eq. 5's rows of the R reachable states, in x
     states: sp.csr_matrix    # (S, n) sum_a mu(s, a) in x
     phi: np.ndarray          # (S, p) the polynomial features
-    initial: np.ndarray      # (S,) alpha
+    initial: np.ndarray      # (R,) alpha on the reachable states
     columns: sp.csr_matrix   # (S*A, n) mu = columns @ x
 
 
@@ -103,47 +108,74 @@ def _regression_lp(mdp: MDP, demos, phi: np.ndarray) -> _RegressionLP:
     n = n_free + visited.size
     columns = sp.csr_matrix((weight[used], (pairs[used], column[used])), shape=(S * A, n))
     state_of = np.concatenate([np.repeat(free, A), visited])
+    reachable = _reachable(mdp, columns, state_of)
+    keep = reachable[state_of]
+    columns, state_of = columns[:, keep].tocsr(), state_of[keep]
     states = state_indicator(state_of, S)
-    flow = flow_rows(mdp, states, columns)
-    return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float), columns)
+    flow = flow_rows(mdp, states, columns)[np.flatnonzero(reachable)]
+    return _RegressionLP(flow, states, phi, np.asarray(mdp.initial, dtype=float)[reachable], columns)
+
+
+def _reachable(mdp: MDP, columns: sp.csr_matrix, state_of: np.ndarray) -> np.ndarray:
+    """(S,) bool: the states some flow of the LP's columns reaches from alpha's support."""
+    S = mdp.n_states
+    step = (state_indicator(state_of, S) @ (columns.T @ mdp.T)).tocsr()  # (S, S): s -> s' by a column of s
+    step.data[:] = 1.0
+    reached = np.zeros(S, dtype=bool)
+    for start in np.flatnonzero(np.asarray(mdp.initial) > 0):
+        if not reached[start]:
+            reached[breadth_first_order(step, start, directed=True, return_predecessors=False)] = True
+    return reached
 
 
 def _equalities(lp: _RegressionLP) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
-    """The 2S equality rows over [x | theta | e+ | e-], their right-hand side and the cost."""
+    """The R + S equality rows over [x | theta | e+ | e-], their right-hand side and the cost."""
     S, p = lp.phi.shape
-    n = lp.flow.shape[1]
+    R, n = lp.flow.shape
     eye = sp.identity(S, format="csr")
     rows = sp.vstack([
-        sp.hstack([lp.flow, sp.csr_matrix((S, p + 2 * S))]),
+        sp.hstack([lp.flow, sp.csr_matrix((R, p + 2 * S))]),
         sp.hstack([lp.states, -sp.csr_matrix(lp.phi), -eye, eye]),
     ]).tocsc()
     return rows, np.concatenate([lp.initial, np.zeros(S)]), np.concatenate([np.zeros(n + p), np.ones(2 * S)])
 
 
 def _solve_clarabel(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
+    """The LP by Clarabel through its dual, whose multipliers are the primal (x, theta).
+
+    The dual, max alpha . u s.t. flow^T u + states^T v <= 0, phi^T v = 0, -1 <= v <= 1, has one
+    variable per reachable state and per state (u, v) instead of one per column and misfit
+    sign: its KKT systems are half the size (on the estimated racetrack-1 model 1.3x faster
+    to solve than the primal's). x is the multiplier of the column rows, theta minus that of
+    phi^T v = 0.
+    """
     S, p = lp.phi.shape
-    n = lp.flow.shape[1]
-    n_var = n + p + 2 * S
-    signed = np.concatenate([np.arange(n), n + p + np.arange(2 * S)])  # x, e+, e- >= 0
-    nonneg = sp.csr_matrix((-np.ones(signed.size), (np.arange(signed.size), signed)), shape=(signed.size, n_var))
-    rows, rhs, cost = _equalities(lp)
-    constraints = sp.vstack([rows, nonneg]).tocsc()
-    rhs = np.concatenate([rhs, np.zeros(signed.size)])
+    R, n = lp.flow.shape
+    eye = sp.identity(S, format="csr")
+    constraints = sp.vstack([
+        sp.hstack([sp.csr_matrix((p, R)), sp.csr_matrix(lp.phi.T)]),
+        sp.hstack([lp.flow.T, lp.states.T]),
+        sp.hstack([sp.csr_matrix((S, R)), eye]),
+        sp.hstack([sp.csr_matrix((S, R)), -eye]),
+    ]).tocsc()
+    rhs = np.concatenate([np.zeros(p + n), np.ones(2 * S)])
+    cost = np.concatenate([-lp.initial, np.zeros(S)])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    # Clarabel's "auto" picks the multithreaded faer factorisation from a few thousand states,
-    # which is slower than QDLDL on the racetrack's KKT systems and no faster on grids.
-    settings.direct_solve_method = "qdldl"
-    solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), cost, constraints, rhs,
-                                      [clarabel.ZeroConeT(2 * S), clarabel.NonnegativeConeT(signed.size)], settings).solve()
+    # faer's supernodal LDL on one thread factorises these KKT systems 2x faster than QDLDL on
+    # the estimated racetrack-1 model; its multithreaded mode, Clarabel's "auto", is slower.
+    settings.direct_solve_method = "faer"
+    settings.max_threads = 1
+    solution = clarabel.DefaultSolver(sp.csc_matrix((R + S, R + S)), cost, constraints, rhs,
+                                      [clarabel.ZeroConeT(p), clarabel.NonnegativeConeT(n + 2 * S)], settings).solve()
     if solution.status != clarabel.SolverStatus.Solved:
         # Only a numerically hard LP gets here; the simplex route is slower but exact.
         try:
             return _solve_highs(lp)
         except RuntimeError as error:
             raise RuntimeError(f"regression LP failed: Clarabel status {solution.status}; {error}") from None
-    x = np.asarray(solution.x)
-    return x[:n], x[n:n + p].copy()
+    multipliers = np.asarray(solution.z)
+    return multipliers[p:p + n], -multipliers[:p]
 
 
 def _solve_highs(lp: _RegressionLP) -> tuple[np.ndarray, np.ndarray]:
