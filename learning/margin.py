@@ -95,7 +95,7 @@ class MarginProblem:
         """max_mu (u F' + l) mu / H: (value, counts, margin) of the loss-augmented plan."""
         if self._aug_at is not None and np.array_equal(self._aug_at[0], u):
             return self._aug_at[1]  # the cutting-plane loop's last point is DCA's next one
-        self._aug = solve(self.mdp, self.reward(u) + self.l, init=self._aug, fast_lu=True)
+        self._aug = solve(self.mdp, self.reward(u) + self.l, init=self._aug)
         self.plans += 1
         phi, mu = self.counts(self._aug)
         out = (self._aug.value / self.horizon, phi, float(self.l @ mu) / self.horizon)
@@ -106,7 +106,7 @@ class MarginProblem:
         """V_E(u) / H and its linearisation: (value, gradient v, offset c) with V_E >= u.v + c."""
         if self.expert_set == "monte-carlo":
             return float(u @ self.v_hat), self.v_hat, 0.0
-        self._exp = solve(self.mdp, self.reward(u), fixed=self.fixed, init=self._exp, fast_lu=True)
+        self._exp = solve(self.mdp, self.reward(u), fixed=self.fixed, init=self._exp)
         self.plans += 1
         phi, _ = self.counts(self._exp)
         return self._exp.value / self.horizon, phi, 0.0
@@ -357,7 +357,7 @@ def _fit_path(prob: MarginProblem, u: np.ndarray, path_rhos: tuple, max_dca: int
     for r in path_rhos:
         u, hist, ok = minimise(prob, u, r, max_dca=max_dca)
         history.extend(hist)
-        greedy = solve(prob.mdp, prob.reward(u), fast_lu=True)
+        greedy = solve(prob.mdp, prob.reward(u))
         prob.plans += 1
         agree, ties = q_agreement(prob.mdp, prob.demos, greedy.Q)
         hinge = hist[-1] - 0.5 * r * float(u @ u)

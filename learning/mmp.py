@@ -143,7 +143,7 @@ def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost: float, 
     prob = margin.MarginProblem(mdp=mdp, demos=demos, l=l, expert_set=expert_set, scale=scale, fixed=fixed,
                                 v_hat=None if v_hat is None else v_hat * (1.0 - mdp.gamma) / scale)
     fit = margin.fit(prob, rho=rho)
-    greedy = solve(mdp, fit.w, fast_lu=True)
+    greedy = solve(mdp, fit.w)
     info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho,
             "path": fit.path, "plans": fit.plans + 1, "best_loss": fit.path[-1]["objective"]}
     chosen = next(p for p in fit.path if p["rho"] == fit.rho)
