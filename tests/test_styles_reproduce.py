@@ -63,7 +63,7 @@ def test_partial_outputs_say_so_and_leave_the_missing_panel_empty(tmp_path):
     def row(setting, style):
         return {"setting": setting, "style": style, "method": "mmp", "n": 1, "seed": 0, "ratio": 0.9, "value": 9.0,
                 "demonstrator_value": 10.0, "feature_distance": 1.0, "learn_seconds": 2.0, "learn_cpu_seconds": 1.0,
-                "finish_rate": 1.0, "trust_warnings": 0}
+                "finish_rate": 1.0, "trust_warnings": 0, "race_warnings": 0, "trust_reasons": ""}
 
     done = [("racetrack", "cautious"), ("racetrack", "racer"), ("mujoco", "cautious")]  # (mujoco, racer) not yet
     refs = [{"setting": s, "style": t, "demonstrator_value": 10.0, "paper_expert_ratio": 0.8} for s, t in done]

@@ -37,9 +37,10 @@ import models
 import sim
 from abstraction.cost import estimation_cost
 from experiments import registry
+from abstraction.evaluation import measure_episodes
 from experiments.mujoco.job import (
     COMPARED, PolicyRun, RaceConfig, Stages, _Counting, _estimate, _learn, _load_demonstrations,
-    drive_or_replay,
+    demonstration_check, drive_or_replay, race_check,
 )
 from experiments.output import atomic_write_text, stamp
 from experiments.registry import Context, method as find_method
@@ -111,6 +112,10 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
             raise
         with stages.stage("score under the style", len(runs)) as st:
             _score(results, runs, disc, domain, cfg.gamma, st)
+        for run in runs:  # the race's own checks, as apprentice race makes them, against the demonstrator
+            if run.learning is not None and "trust_warnings" in run.learning:
+                results[run.slot]["trust_warnings"] = run.learning["trust_warnings"] + race_flags(
+                    run.episodes, runs[0].episodes, shown.trajectories, gamma=cfg.gamma)
     if cfg.compare and chosen.key == COMPARED:
         results[COMPARED] = results["learned"]
     env.close()
@@ -158,6 +163,16 @@ def _score(results: dict, runs: list[PolicyRun], disc, domain, gamma: float, sta
         stage.advance()
 
 
+def race_flags(episodes: list, demonstrator_episodes: list, demonstrations: list, *, gamma: float) -> list[str]:
+    """Why a learned table's MuJoCo episodes are not to be trusted, by the checks of ``apprentice
+    race`` with the style's demonstrator in the expert's place: ``race_check`` against the
+    demonstrator's own race episodes (it finishes fewer, or earns under 95 % of its track reward
+    per step) and ``demonstration_check`` against the continuous demonstrations it learned from."""
+    learned, ref = ({"finish_rate": m.finish_rate, "reward_per_step": m.reward_per_step}
+                    for m in (measure_episodes(ts, gamma=gamma) for ts in (episodes, demonstrator_episodes)))
+    return race_check(learned, ref) + demonstration_check(episodes, demonstrations)
+
+
 def style_summary_table(results: dict[str, Any]):
     """The rich table of a style race."""
     from rich.table import Table
@@ -183,4 +198,4 @@ def style_summary_table(results: dict[str, Any]):
     return t
 
 
-__all__ = ["DEMONSTRATORS", "run_style_race", "style_summary_table"]
+__all__ = ["DEMONSTRATORS", "race_flags", "run_style_race", "style_summary_table"]

@@ -45,7 +45,7 @@ FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 DEMO_SEED = 2_000_000
 LEARN_TARGET = 10.0  # seconds per learning run on racetrack-1 with the rich basis (the issue's target)
 FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
-          "learn_seconds", "learn_cpu_seconds", "finish_rate", "trust_warnings"]
+          "learn_seconds", "learn_cpu_seconds", "finish_rate", "trust_warnings", "race_warnings", "trust_reasons"]
 
 
 def register(reproduce_subparsers) -> None:
@@ -61,6 +61,9 @@ def register(reproduce_subparsers) -> None:
                    help="n = 1..this many demonstrations (default 10)")
     p.add_argument("--n", type=positive_int, nargs="+", default=None, help="explicit n values (instead of 1..max)")
     p.add_argument("--episodes", type=positive_int, default=None, help="MuJoCo episodes per learned policy (default 20)")
+    p.add_argument("--demonstrator", choices=("tracker", "servo"), default="tracker",
+                   help="MuJoCo demonstrator: PlanTracker, one command per decision period (default), or "
+                        "PlanServo, a command at every physics step")
     p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
                    help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
@@ -135,14 +138,14 @@ def _stochastic(method: str) -> bool:
 
 
 def _learn(method: str, mdp, demos, ctx):
-    """``(policy, wall seconds, CPU seconds, trust warnings)`` with learning's defaults (nothing
-    tuned per style); CPU seconds are this process's, what the run costs on an idle core."""
+    """``(policy, wall seconds, CPU seconds, trust warnings' messages)`` with learning's defaults
+    (nothing tuned per style); CPU seconds are this process's, what the run costs on an idle core."""
     cpu = time.process_time()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", learning.TrustWarning)
         out = registry.method(method).learn(mdp, demos, ctx, {})
     cpu = time.process_time() - cpu
-    return out.policy, out.seconds, cpu, sum(issubclass(w.category, learning.TrustWarning) for w in caught)
+    return out.policy, out.seconds, cpu, [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)]
 
 
 def _racetrack(args, style, ns):
@@ -169,13 +172,14 @@ def _racetrack(args, style, ns):
                 rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": v / best, "value": v, "demonstrator_value": best,
                              "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs, "learn_cpu_seconds": cpu,
-                             "finish_rate": float("nan"), "trust_warnings": distrust})
+                             "finish_rate": float("nan"), **_trust(distrust, [])})
     return rows, ref
 
 
 def _mujoco(args, style, ns):
     import abstraction
     import sim
+    from experiments.mujoco.style_race import _demonstrator_controller, race_flags
     from experiments.styles.demonstrator import continuous_env, drive_style, style_domain, style_plan, style_scores
     from learning.domains.racetrack import TRUE_WEIGHTS
     from learning.domains.racetrack_features import state_action_features
@@ -188,43 +192,69 @@ def _mujoco(args, style, ns):
     plan = style_plan(dom)
     table = state_action_features(dom.states)
 
-    def score(policy=None, stochastic=False, trajs=None):
-        if trajs is None:
-            ctl = abstraction.TablePolicy(policy, disc, mode="sample" if stochastic else "greedy")
-            trajs = sim.drive(env, ctl, episodes=args.episodes, seed=0)
+    def race(policy, stochastic=False):
+        ctl = abstraction.TablePolicy(policy, disc, mode="sample" if stochastic else "greedy")
+        return sim.drive(env, ctl, episodes=args.episodes, seed=0)
+
+    def score(trajs):
         return style_scores(trajs, disc, dom, sa_features=table)
 
-    demonstrator = score(trajs=drive_style(cenv, disc, plan, episodes=args.episodes, seed=0))
-    paper = score(learning.plan(mdp, TRUE_WEIGHTS))
+    def demonstrate(episodes, seed):
+        return drive_style(cenv, disc, plan, episodes=episodes, seed=seed,
+                           controller=_demonstrator_controller(args.demonstrator, plan, disc))
+
+    reference = demonstrate(args.episodes, 0)
+    demonstrator = score(reference)
+    paper = score(race(learning.plan(mdp, TRUE_WEIGHTS)))
     ref = {"setting": "mujoco", "style": style.name, "demonstrator_value": demonstrator.value,
            "paper_expert_ratio": paper.value / demonstrator.value}
     rows = []
     for seed in range(args.seeds):
-        demos = drive_style(cenv, disc, plan, episodes=max(ns), seed=DEMO_SEED + 1000 * seed)
+        demos = demonstrate(max(ns), DEMO_SEED + 1000 * seed)
         pairs = abstraction.discretize_demonstrations(demos, disc)
         for n in ns:
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
-                sc = score(policy, _stochastic(method))
+                trajs = race(policy, _stochastic(method))
+                sc = score(trajs)
+                flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma)
                 rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": sc.value / demonstrator.value, "value": sc.value,
                              "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
-                             "learn_seconds": secs, "learn_cpu_seconds": cpu, "finish_rate": sc.finish_rate, "trust_warnings": distrust})
+                             "learn_seconds": secs, "learn_cpu_seconds": cpu, "finish_rate": sc.finish_rate,
+                             **_trust(distrust, flags)})
     env.close()
     cenv.close()
     return rows, ref
 
 
+def _trust(learner: list[str], race: list[str]) -> dict:
+    """A run's trust columns: every reason not to trust it (the learner's TrustWarnings, then the
+    race's checks of :func:`experiments.mujoco.style_race.race_flags`, as ``race --style`` shows them)."""
+    return {"trust_warnings": len(learner) + len(race), "race_warnings": len(race),
+            "trust_reasons": " | ".join(learner + race)}
+
+
 # ---- outputs ---------------------------------------------------------------------------------
 
 def summarise(rows: list[dict]) -> dict:
-    """(setting, style, method, n) -> (mean ratio, std, mean distance, mean learn s, runs, mean learn CPU s)."""
+    """(setting, style, method, n) -> (mean ratio, std, mean distance, mean learn s, runs, mean learn
+    CPU s, runs the trust column flags, runs finishing none of their MuJoCo episodes)."""
     out: dict = {}
     for r in rows:
         out.setdefault((r["setting"], r["style"], r["method"], r["n"]), []).append(r)
     return {k: (float(np.mean([r["ratio"] for r in v])), float(np.std([r["ratio"] for r in v])),
                 float(np.mean([r["feature_distance"] for r in v])), float(np.mean([r["learn_seconds"] for r in v])),
-                len(v), float(np.mean([r.get("learn_cpu_seconds", np.nan) for r in v]))) for k, v in out.items()}
+                len(v), float(np.mean([r.get("learn_cpu_seconds", np.nan) for r in v])),
+                sum(_flagged(r) for r in v), sum(_finishes_none(r) for r in v)) for k, v in out.items()}
+
+
+def _flagged(row: dict) -> bool:
+    return float(row.get("trust_warnings") or 0) > 0
+
+
+def _finishes_none(row: dict) -> bool:
+    return float(row.get("finish_rate", np.nan)) == 0.0
 
 
 def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *, quick: bool = False,
@@ -276,10 +306,30 @@ def claims(rows: list[dict], refs: list[dict]) -> list[str]:
     return out
 
 
+def trust_claims(rows: list[dict], refs: list[dict]) -> list[str]:
+    """How many runs the trust column flags, and (MuJoCo) how many of the runs that finish none of
+    their episodes are among them."""
+    boot, mc = registry.BOOTSTRAPPED_MMP.name, registry.MMP.name
+    out = []
+    for setting in dict.fromkeys(r["setting"] for r in refs):
+        for method in (boot, mc):
+            mine = [r for r in rows if r["setting"] == setting and r["method"] == method]
+            if not mine:
+                continue
+            none = [r for r in mine if _finishes_none(r)]
+            line = (f"* {setting}, {registry.method(method).label}: the trust column flags "
+                    f"{sum(map(_flagged, mine))} of {len(mine)} runs")
+            if setting == "mujoco":
+                line += (f"; {len(none)} finish none of their MuJoCo episodes, {sum(map(_flagged, none))} of them "
+                         "flagged")
+            out.append(line + ".")
+    return out
+
+
 def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
     summary = summarise(rows)
     lines = [f"# Driving styles learned from n demonstrations\n", header, "", "## The target, on these numbers\n",
-             *claims(rows, refs), "",
+             *claims(rows, refs), *trust_claims(rows, refs), "",
              "Ratio of the learned policy's true style return to the demonstrator's (mean ± std over seeds; "
              "racetrack: exact values in the discrete model; MuJoCo: race values of seeded MuJoCo episodes), "
              "and the mean distance |mu - mu_demo| of feature expectations. `paper's expert`: the optimal policy "
@@ -300,11 +350,40 @@ def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
                 cells.append("" if s is None else f"{s[0]:.3f} ± {s[1]:.3f} ({s[2]:.0f})")
             secs = np.mean([summary[k][3] for k in keys if k[2] == m])
             cpu = np.mean([summary[k][5] for k in keys if k[2] == m])
-            table.append([m, *cells, f"{secs:.1f} / {cpu:.1f}"])
-        table.append(["demonstrator", *["1.000" for _ in ns], ""])
-        table.append(["paper's expert", *[f"{ref['paper_expert_ratio']:.3f}" for _ in ns], ""])
-        lines += [markdown_table(["method", *[f"n={n}" for n in ns], "learn s (wall / CPU)"], table), ""]
+            mine = [summary[k] for k in keys if k[2] == m]
+            flagged = f"{sum(x[6] for x in mine)} / {sum(x[4] for x in mine)}"
+            if ref["setting"] == "mujoco":
+                flagged += f" ({sum(x[7] for x in mine)} finish none)"
+            table.append([m, *cells, f"{secs:.1f} / {cpu:.1f}", flagged])
+        table.append(["demonstrator", *["1.000" for _ in ns], "", ""])
+        table.append(["paper's expert", *[f"{ref['paper_expert_ratio']:.3f}" for _ in ns], "", ""])
+        lines += [markdown_table(["method", *[f"n={n}" for n in ns], "learn s (wall / CPU)", "runs flagged"], table), ""]
+    lines += paired_section(rows)
     return "\n".join(lines) + "\n"
+
+
+def paired_section(rows: list[dict]) -> list[str]:
+    """Bootstrapped minus Monte Carlo MMP's ratio, per seed at each (setting, style, n)."""
+    from experiments.paired import INTERVAL_NOTE, paired
+
+    boot, mc = registry.BOOTSTRAPPED_MMP.name, registry.MMP.name
+    ratio = {(r["setting"], r["style"], r["method"], r["n"], r["seed"]): r["ratio"] for r in rows}
+    cases = list(dict.fromkeys((r["setting"], r["style"], r["n"]) for r in rows))
+    table = []
+    for setting, style, n in cases:
+        a, b = ({k[4]: v for k, v in ratio.items() if k[:4] == (setting, style, m, n)} for m in (boot, mc))
+        if not a or not b or not set(a) & set(b):
+            continue
+        p = paired(a, b)
+        table.append([setting, style, str(n), p.per_seed(), p.interval(),
+                      "yes" if p.holds else ("no: Monte Carlo better" if p.high < 0 else "no")])
+    if not table:
+        return []
+    return ["## Bootstrapped minus Monte Carlo MMP, paired by seed\n",
+            "Ratio to the demonstrator, bootstrapped MMP's minus Monte Carlo MMP's on the same seed "
+            "(same demonstrations). " + INTERVAL_NOTE, "",
+            markdown_table(["setting", "style", "n", "per-seed differences", "mean [95 % interval]",
+                            "bootstrapping better"], table), ""]
 
 
 def _figure(rows: list[dict], refs: list[dict]) -> bytes:
