@@ -1,0 +1,78 @@
+"""A learned style table that does not drive like its demonstrator is flagged by the race's own
+checks, in ``apprentice race --style`` and in ``apprentice reproduce styles`` alike."""
+
+import csv
+import json
+from types import SimpleNamespace
+
+import numpy as np
+
+from experiments.cli import main
+from learning.domains.racetrack import N_ACTIONS
+
+
+def _episode(steps: int, finished: bool, per_step: float = 5.0):
+    rewards = np.full(steps, per_step)
+    if finished:
+        rewards[-1] = 200.0
+    return SimpleNamespace(rewards=rewards, steps=steps, total_reward=float(rewards.sum()), wall_contacts=0,
+                           finished=finished)
+
+
+def test_race_flags_name_a_table_that_never_finishes_and_pass_one_that_drives_like_the_demonstrator():
+    from experiments.mujoco.style_race import race_flags
+
+    demonstrator = [_episode(30 + i % 3, True) for i in range(10)]
+    demos = [_episode(31, True)]
+    stuck = [_episode(200, False, per_step=0.0) for _ in range(10)]
+    reasons = race_flags(stuck, demonstrator, demos, gamma=0.99)
+    assert any("finishes 0% of its MuJoCo episodes" in r for r in reasons)
+    assert any("below the" in r and "demonstration(s)" in r for r in reasons)  # demonstration_check's reason
+    assert race_flags([_episode(30 + i % 3, True) for i in range(10)], demonstrator, demos, gamma=0.99) == []
+
+
+def _stand_still(mdp):
+    policy = np.zeros((mdp.n_states, N_ACTIONS))
+    policy[:, 0] = 1.0  # "nothing": a car at rest on the start line stays there
+    return policy
+
+
+def test_reproduce_styles_flags_a_table_that_finishes_no_episode(tmp_path, monkeypatch, capsys):
+    from experiments.styles import reproduce
+
+    # a learner that reports no doubt of its own: only the race's checks can flag it
+    monkeypatch.setattr(reproduce, "_learn", lambda method, mdp, demos, ctx: (_stand_still(mdp), 0.1, 0.1, []))
+    monkeypatch.setenv("APPRENTICE_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "results"
+    code = main(["reproduce", "styles", "--track", "tiny", "--settings", "mujoco", "--seeds", "1", "--n", "1",
+                 "--episodes", "3", "--samples", "3", "--methods", "mmp", "--styles", "cautious", "--out", str(out)])
+    assert code == 0, capsys.readouterr()
+    (row,) = list(csv.DictReader(line for line in (out / "styles.csv").read_text().splitlines()
+                                 if not line.startswith("#")))
+    assert float(row["finish_rate"]) == 0.0
+    assert int(row["trust_warnings"]) == int(row["race_warnings"]) >= 1
+    assert "finishes 0% of its MuJoCo episodes" in row["trust_reasons"]
+    md = (out / "styles.md").read_text()
+    assert "flags 1 of 1 runs; 1 finish none of their MuJoCo episodes, 1 of them flagged" in md
+
+
+def test_style_race_flags_a_table_that_finishes_no_episode(tmp_path, monkeypatch, capsys):
+    from experiments.mujoco import style_race
+    from experiments.mujoco.job import PolicyRun
+
+    def learn(cfg, chosen, mdp, shown, ctx, stages):
+        return [PolicyRun("learned", _stand_still(mdp), {"method": chosen.name, "learn_seconds": 0.1,
+                                                          "trust_warnings": []})]
+
+    monkeypatch.setattr(style_race, "_learn", learn)
+    rrd = tmp_path / "out" / "race.rrd"
+    code = main(["race", "--track", "tiny", "--style", "cautious", "--samples", "3", "--episodes", "3",
+                 "--holdout-pairs", "0", "--jobs", "1", "--cache-dir", str(tmp_path / "cache"), "--rerun", str(rrd)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    res = json.loads(rrd.with_suffix(".results.json").read_text())
+    assert res["learned"]["finish_rate"] == 0.0
+    assert any("finishes 0% of its MuJoCo episodes" in r for r in res["learned"]["trust_warnings"])
+    assert "trust_warnings" not in res["demonstrator"]
+    learned_row = next(line for line in out.splitlines() if "learned:" in line)
+    assert learned_row.rstrip(" │|").endswith("no")
