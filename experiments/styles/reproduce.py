@@ -4,7 +4,7 @@ For each style (``learning/domains/styles``) and each setting:
 
 * ``racetrack`` (the discrete model of section 7.4 with the rich basis): the demonstrator is
   the style's optimal policy; seed ``i`` samples ``max_trajectories`` demonstrations of
-  ``DEMO_LENGTH`` steps from it (``learning.sample_trajectories``); for n = 1..N every
+  section 7.5's length (20 steps on racetrack-1; ``--demo-length``) from it (``learning.sample_trajectories``); for n = 1..N every
   method learns from the first n, and its policy is scored exactly: its value under the
   style's true weights divided by the demonstrator's (``learning.policy_value``);
 * ``mujoco`` (the model estimated from MuJoCo, rich basis): the demonstrator is the style's
@@ -61,6 +61,9 @@ def register(reproduce_subparsers) -> None:
                    help="n = 1..this many demonstrations (default 10)")
     p.add_argument("--n", type=positive_int, nargs="+", default=None, help="explicit n values (instead of 1..max)")
     p.add_argument("--episodes", type=positive_int, default=None, help="MuJoCo episodes per learned policy (default 20)")
+    p.add_argument("--demo-length", type=positive_int, default=None,
+                   help="steps per discrete-racetrack demonstration (default: section 7.5's, 20 on racetrack-1, "
+                        "40 on racetrack-2)")
     p.add_argument("--demonstrator", choices=("tracker", "servo"), default="tracker",
                    help="MuJoCo demonstrator: PlanTracker, one command per decision period (default), or "
                         "PlanServo, a command at every physics step")
@@ -160,7 +163,7 @@ def _racetrack(args, style, ns):
     paper = learning.plan(base.mdp, TRUE_WEIGHTS)
     ref = {"setting": "racetrack", "style": style.name, "demonstrator_value": best,
            "paper_expert_ratio": learning.policy_value(dom.mdp, paper, dom.weights) / best}
-    length = PAPER_DEMO_LENGTH.get(args.track, 20)
+    length = ref["demo_length"] = args.demo_length or PAPER_DEMO_LENGTH.get(args.track, 20)
     rows = []
     for seed in range(args.seeds):
         demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
@@ -207,7 +210,7 @@ def _mujoco(args, style, ns):
     demonstrator = score(reference)
     paper = score(race(learning.plan(mdp, TRUE_WEIGHTS)))
     ref = {"setting": "mujoco", "style": style.name, "demonstrator_value": demonstrator.value,
-           "paper_expert_ratio": paper.value / demonstrator.value}
+           "paper_expert_ratio": paper.value / demonstrator.value, "demonstrator": args.demonstrator}
     rows = []
     for seed in range(args.seeds):
         demos = demonstrate(max(ns), DEMO_SEED + 1000 * seed)
@@ -340,7 +343,9 @@ def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
             continue
         ns = sorted({k[3] for k in keys})
         methods = list(dict.fromkeys(k[2] for k in keys))
-        lines.append(f"## {ref['setting']}, style {ref['style']} (demonstrator's value {ref['demonstrator_value']:.1f}; "
+        shown = (f"demonstrations of {ref['demo_length']} steps; " if "demo_length" in ref else
+                 f"whole-episode demonstrations by the {ref['demonstrator']}; " if "demonstrator" in ref else "")
+        lines.append(f"## {ref['setting']}, style {ref['style']} ({shown}demonstrator's value {ref['demonstrator_value']:.1f}; "
                      f"paper's expert: {ref['paper_expert_ratio']:.3f} of it)\n")
         table = []
         for m in methods:
