@@ -43,6 +43,7 @@ DEFAULT_METHODS = tuple(e.method.name for e in registry.MUJOCO_FIG7)  # Fig. 7's
 QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
 FULL = dict(seeds=10, max_trajectories=10, episodes=20)
 DEMO_SEED = 2_000_000
+DEMONSTRATOR_CLASS = {"tracker": "PlanTracker", "servo": "PlanServo"}  # --demonstrator -> sim.controllers
 LEARN_TARGET = 10.0  # seconds per learning run on racetrack-1 with the rich basis (the issue's target)
 FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
           "learn_seconds", "learn_cpu_seconds", "finish_rate", "trust_warnings", "race_warnings", "trust_reasons"]
@@ -344,7 +345,7 @@ def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
         ns = sorted({k[3] for k in keys})
         methods = list(dict.fromkeys(k[2] for k in keys))
         shown = (f"demonstrations of {ref['demo_length']} steps; " if "demo_length" in ref else
-                 f"whole-episode demonstrations by the {ref['demonstrator']}; " if "demonstrator" in ref else "")
+                 f"whole-episode demonstrations by {DEMONSTRATOR_CLASS[ref['demonstrator']]}; " if "demonstrator" in ref else "")
         lines.append(f"## {ref['setting']}, style {ref['style']} ({shown}demonstrator's value {ref['demonstrator_value']:.1f}; "
                      f"paper's expert: {ref['paper_expert_ratio']:.3f} of it)\n")
         table = []
