@@ -41,7 +41,7 @@ def test_reproduce_styles_flags_a_table_that_finishes_no_episode(tmp_path, monke
     from experiments.styles import reproduce
 
     # a learner that reports no doubt of its own: only the race's checks can flag it
-    monkeypatch.setattr(reproduce, "_learn", lambda method, mdp, demos, ctx: (_stand_still(mdp), 0.1, 0.1, []))
+    monkeypatch.setattr(reproduce, "_learn", lambda method, mdp, demos, ctx, **kw: (_stand_still(mdp), 0.1, 0.1, []))
     monkeypatch.setenv("APPRENTICE_CACHE_DIR", str(tmp_path / "cache"))
     out = tmp_path / "results"
     code = main(["reproduce", "styles", "--track", "tiny", "--settings", "mujoco", "--seeds", "1", "--n", "1",

@@ -141,14 +141,21 @@ def _stochastic(method: str) -> bool:
     return registry.method(method).learner in (learning.lpal, learning.bootstrapped_lpal)
 
 
-def _learn(method: str, mdp, demos, ctx):
+def _learn(method: str, mdp, demos, ctx, *, race_trust: bool = False):
     """``(policy, wall seconds, CPU seconds, trust warnings' messages)`` with learning's defaults
-    (nothing tuned per style); CPU seconds are this process's, what the run costs on an idle core."""
+    (nothing tuned per style); CPU seconds are this process's, what the run costs on an idle core.
+    The messages are the learner's ``TrustWarning`` lines, or with ``race_trust`` its trust report
+    judged again as ``apprentice race`` judges it (``experiments.mujoco.job.learned_trust``)."""
+    m = registry.method(method)
     cpu = time.process_time()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", learning.TrustWarning)
-        out = registry.method(method).learn(mdp, demos, ctx, {})
+        out = m.learn(mdp, demos, ctx, {})
     cpu = time.process_time() - cpu
+    if race_trust:
+        from experiments.mujoco.job import learned_trust
+
+        return out.policy, out.seconds, cpu, learned_trust(out, mdp, demos, m.key)[1]
     return out.policy, out.seconds, cpu, [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)]
 
 
@@ -218,7 +225,8 @@ def _mujoco(args, style, ns):
         pairs = abstraction.discretize_demonstrations(demos, disc)
         for n in ns:
             for method in args.methods:
-                policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
+                policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates),
+                                                     race_trust=True)
                 trajs = race(policy, _stochastic(method))
                 sc = score(trajs)
                 flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma)
