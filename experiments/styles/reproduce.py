@@ -441,8 +441,12 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
             if j == 0:
                 ax.set_ylabel("style return / demonstrator's")
             ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    # one legend below the panels, where it hides no line (every panel has the same entries)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    ncol = 6 if len(styles) >= 3 else 3 if len(styles) == 2 else 2
+    legend_rows = -(-len(labels) // ncol)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07 * legend_rows / len(settings), 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
