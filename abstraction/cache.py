@@ -40,7 +40,9 @@ class CorruptCache(ValueError):
 
 
 def default_cache_dir() -> Path:
-    return Path(os.environ.get("APPRENTICE_CACHE_DIR", "runs/cache"))
+    """``$APPRENTICE_CACHE_DIR``, or ``runs/cache`` when it is unset or empty (``Path("")`` would be
+    the working directory, and models would land beside the user's files)."""
+    return Path(os.environ.get("APPRENTICE_CACHE_DIR") or "runs/cache")
 
 
 def cache_key(settings: dict[str, Any]) -> str:

@@ -286,3 +286,14 @@ def test_on_policy_model_replaces_only_the_visited_pairs(env, disc, estimate):
     assert set(changed) <= set(visited) and changed.size > 0
     with pytest.raises(ValueError, match="rollouts_per_state"):
         on_policy_model(env, report.domain, trajs, rollouts_per_state=0)
+
+
+def test_an_empty_cache_variable_means_the_default_cache(monkeypatch):
+    from pathlib import Path
+
+    from abstraction.cache import default_cache_dir
+
+    monkeypatch.setenv("APPRENTICE_CACHE_DIR", "")
+    assert default_cache_dir() == Path("runs/cache")  # not the working directory
+    monkeypatch.setenv("APPRENTICE_CACHE_DIR", "/tmp/models")
+    assert default_cache_dir() == Path("/tmp/models")
