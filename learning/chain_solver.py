@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from .planning import BellmanFactor
+from .planning import BellmanFactor, _bicgstab, _LazyTranspose
 from .validate import integer, positive
 
 
@@ -49,13 +48,9 @@ class ChainSolver:
         return ChainFactor(rows, self)
 
     def _krylov(self, A, b: np.ndarray, x0: np.ndarray | None) -> np.ndarray | None:
-        steps = [0]
-
-        def count(_):
-            steps[0] += 1
-
-        x, info = spla.bicgstab(A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.max_iter, callback=count)
-        self.krylov_iterations += steps[0]
+        # planning's BiCGSTAB: scipy's iterates, without its operator layers
+        x, info, steps = _bicgstab(A, b, np.zeros_like(b) if x0 is None else x0, rtol=self.rtol, maxiter=self.max_iter)
+        self.krylov_iterations += steps
         if info != 0 or not np.all(np.isfinite(x)):
             return None
         self.krylov_solves += 1
@@ -91,7 +86,7 @@ class ChainFactor:
 
     def occupancy(self, alpha: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         chain, alpha = self._chain, np.asarray(alpha, dtype=float)
-        x = None if self._lu is not None else chain._krylov(self._rows.T, alpha,
+        x = None if self._lu is not None else chain._krylov(_LazyTranspose(self._rows), alpha,
                                                             chain.last_occupancy if x0 is None else x0)
         if x is None:
             x = self._fallback().occupancy(alpha)

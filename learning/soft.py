@@ -89,8 +89,8 @@ def soft_solve(
     Stops when the sup-norm soft Bellman residual is below
     ``tol * max(1, |V|_inf)``. ``chain``: a :class:`learning.chain_solver.ChainSolver` shared
     by a sequence of nearby solves (the steps of an optimiser), which then evaluates each
-    policy by a Krylov solve preconditioned with an earlier LU instead of a new sparse LU
-    (the same values to its relative residual, 1e-13); None factorises every policy.
+    policy by BiCGSTAB warm-started from the chain's previous values instead of a new sparse
+    LU (the same values to its relative residual, 1e-14); None factorises every policy.
     """
     tau = positive("temperature", temperature)
     one_of("fixed_entropy", fixed_entropy, ("own", "max"))
