@@ -65,13 +65,6 @@ _LU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=di
 # For the block-diagonal systems of solve_many the minimum-degree ordering of the whole
 # matrix costs more than it saves; COLAMD orders the blocks faster.
 _BLOCK_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0)
-# The ordering of a fast LU (``BellmanFactor(fast=True)``) on models of _KRYLOV_MIN_STATES states or
-# more whose matrix has a dense column (a state entered from more than sqrt(S) others, such as a
-# racetrack's restart after a crash or the finish): the minimum-degree ordering of A + A^T then
-# costs more than the factorisation it orders (12 ms against 6 ms with COLAMD on the racetracks,
-# whose extra fill costs little in the solves). Grid-like models keep the minimum-degree
-# ordering (on the 128x128 gridworld COLAMD's took 48 ms against 29 ms).
-_FAST_LU_OPTIONS = dict(permc_spec="COLAMD", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
 
 
 # A warm-started Krylov solve must reach this relative residual to stand in for the LU.
@@ -157,27 +150,19 @@ class BellmanFactor:
     so it converges in a few sparse products, cheaper on large models than SuperLU's
     factorisation of every new policy. If it does not get there within
     ``_KRYLOV_MAXITER`` iterations, or the system is small, the sparse LU (built once,
-    lazily) answers. ``fast``: on large models with a dense column, order that LU for the
-    cost of the factorisation rather than for the least fill (the same solutions to rounding).
+    lazily) answers.
     """
 
-    def __init__(self, rows: sp.csr_matrix, *, block: bool = False, fast: bool = False):
+    def __init__(self, rows: sp.csr_matrix, *, block: bool = False):
         self._rows = rows
         self._block = block
-        self._fast = fast
         self._lu = None
 
     def _factor(self):
         if self._lu is None:
             n = self._rows.shape[0]
             MT = sp.csc_matrix((self._rows.data, self._rows.indices, self._rows.indptr), shape=(n, n))
-            if self._block:
-                options = _BLOCK_LU_OPTIONS
-            elif self._fast and n >= _KRYLOV_MIN_STATES and _has_dense_column(self._rows):
-                options = _FAST_LU_OPTIONS
-            else:
-                options = _LU_OPTIONS
-            self._lu = spla.splu(MT, **options)
+            self._lu = spla.splu(MT, **(_BLOCK_LU_OPTIONS if self._block else _LU_OPTIONS))
         return self._lu
 
     def _krylov(self, A, b: np.ndarray, x0: np.ndarray | None) -> np.ndarray | None:
@@ -198,12 +183,6 @@ class BellmanFactor:
         # M^T's own CSR: its products are the CSC transpose's, in the same order, at half the cost
         x = self._krylov(_LazyTranspose(self._rows), alpha, x0)
         return _check_finite(self._factor().solve(alpha) if x is None else x)
-
-
-def _has_dense_column(rows: sp.csr_matrix) -> bool:
-    """Whether some column of the matrix holds more than sqrt(n) entries."""
-    n = rows.shape[0]
-    return rows.nnz > 0 and int(np.bincount(rows.indices, minlength=n).max()) > np.sqrt(n)
 
 
 class _LazyTranspose:
@@ -269,14 +248,13 @@ def _initial_actions(mdp: MDP, r: np.ndarray, init) -> np.ndarray:
     raise ValueError(f"init must be actions ({S},) or a policy ({S}, {A}), got {init.shape}")
 
 
-def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000, fast_lu: bool = False) -> Plan:
+def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) -> Plan:
     """Optimal policy by policy iteration (exact sparse solves), optionally warm-started.
 
     ``fixed`` forces actions (or action distributions) in some states: the optimum is then
     over the policies that agree with it there, the set G_piE of Eq. 18. ``init`` is a
     previous Plan (its actions and values warm-start the iteration), actions (S,) or a
-    policy (S, A). ``fast_lu``: the sparse LUs of large models ordered for speed (see
-    :class:`BellmanFactor`), the same plan to rounding.
+    policy (S, A).
     """
     max_iter = integer("max_iter", max_iter, minimum=1)
     S, A = mdp.n_states, mdp.n_actions
@@ -305,7 +283,7 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000, fa
             M = _replace_rows(M, mix_states, B_mix)
             r_pi = r_pi.copy()
             r_pi[mix_states] = r_mix
-        lu = BellmanFactor(M, fast=fast_lu)
+        lu = BellmanFactor(M)
         V = lu.values(r_pi, V)
         Q = R + mdp.gamma * (mdp.T @ V).reshape(S, A)
         best = np.argmax(Q, axis=1)
