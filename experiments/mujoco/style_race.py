@@ -150,12 +150,13 @@ def _score(results: dict, runs: list[PolicyRun], disc, domain, gamma: float, sta
     for run in runs:
         sc = scores[run.slot]
         walls = sum(t.wall_contacts for t in run.episodes) / max(sum(t.steps for t in run.episodes), 1)
+        model_value = learning.policy_value(domain.mdp, run.policy, domain.weights)
         results[run.slot] = {
             "style_value": sc.value, "style_value_se": sc.value_se,
             "ratio_to_demonstrator": sc.value / ref.value if ref.value else float("nan"),
             "feature_distance": sc.distance(ref),
-            "model_style_value": learning.policy_value(domain.mdp, run.policy, domain.weights),
-            "model_ratio_to_demonstrator": learning.policy_value(domain.mdp, run.policy, domain.weights) / model_ref,
+            "model_style_value": model_value,
+            "model_ratio_to_demonstrator": model_value / model_ref,
             "finish_rate": sc.finish_rate, "steps": sc.steps, "wall_contacts_per_step": walls,
             "episodes": len(run.episodes),
             **(run.learning or {"method": "optimal policy of the estimated model under the style's weights"}),
