@@ -4,6 +4,7 @@
 """
 
 from .bounds import hoeffding_bound, trajectories_needed
+from .policy_fit import PolicyFit, policy_fit
 from .evaluation import average_reward, monte_carlo_average_reward
 from .lpal import SolverError, bootstrapped_lpal, lpal
 from .mdp import MDP, empirical_policy
@@ -16,9 +17,9 @@ from .maxent import bootstrapped_maxent_irl, maxent_irl
 from . import generalize  # noqa: E402,F401  (the policy generalisers of section 6)
 
 __all__ = [
-    "MDP", "LearnerResult", "Plan", "SolverError", "average_reward", "bootstrapped_lpal",
+    "MDP", "LearnerResult", "PolicyFit", "Plan", "SolverError", "average_reward", "bootstrapped_lpal",
     "bootstrapped_mmp", "empirical_policy", "evaluate", "feature_expectations",
-    "hoeffding_bound", "lpal", "mmp", "monte_carlo_average_reward",
+    "hoeffding_bound", "lpal", "mmp", "policy_fit", "monte_carlo_average_reward",
     "monte_carlo_feature_expectations", "occupancy", "plan", "policy_value",
     "sample_trajectories", "solve", "solve_many", "trajectories_needed",
     "bootstrapped_maxent_irl", "maxent_irl", "AGREEMENT_THRESHOLD", "Trust", "TrustWarning",

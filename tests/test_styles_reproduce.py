@@ -83,7 +83,7 @@ def test_paired_section_differences_by_seed_and_reads_back_from_the_csv(tmp_path
     def row(method, seed, ratio):
         return {"setting": "racetrack", "style": "racer", "method": method, "n": 1, "seed": seed, "ratio": ratio,
                 "value": 1.0, "demonstrator_value": 1.0, "feature_distance": 0.0, "learn_seconds": 1.0,
-                "learn_cpu_seconds": 1.0, "finish_rate": float("nan"), "trust_warnings": 0, "race_warnings": 0,
+                "learn_cpu_seconds": 1.0, "finish_rate": float("nan"), "fit_p_value": float("nan"), "trust_warnings": 0, "race_warnings": 0,
                 "trust_reasons": ""}
 
     rows = [row("bootstrapped-mmp", s, r) for s, r in enumerate((0.9, 0.95, 1.0))]

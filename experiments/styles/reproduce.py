@@ -6,7 +6,10 @@ For each style (``learning/domains/styles``) and each setting:
   the style's optimal policy; seed ``i`` samples ``max_trajectories`` demonstrations of
   section 7.5's length (20 steps on racetrack-1; ``--demo-length``) from it (``learning.sample_trajectories``); for n = 1..N every
   method learns from the first n, and its policy is scored exactly: its value under the
-  style's true weights divided by the demonstrator's (``learning.policy_value``);
+  style's true weights divided by the demonstrator's (``learning.policy_value``); as this setting
+  has no MuJoCo race, a learned policy is also checked by whether it would drive like its
+  demonstrations in the model (``learning.policy_fit``: a goodness-of-fit test with no true
+  reward; its p-value is the ``fit_p_value`` column);
 * ``mujoco`` (the model estimated from MuJoCo, rich basis): the demonstrator is the style's
   optimal policy of the estimated model driven with continuous commands by
   ``sim.controllers.PlanTracker``; seed ``i`` records ``max_trajectories`` whole episodes
@@ -35,6 +38,7 @@ import learning
 from experiments import registry
 from experiments.argtypes import positive_int, preset
 from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, output_dir, stamp
+from learning.policy_fit import FIT_ALPHA, policy_fit
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
 from learning.domains.racetrack_styles import load_style, style_names
 
@@ -46,7 +50,8 @@ DEMO_SEED = 2_000_000
 DEMONSTRATOR_CLASS = {"tracker": "PlanTracker", "servo": "PlanServo"}  # --demonstrator -> sim.controllers
 LEARN_TARGET = 10.0  # seconds per learning run on racetrack-1 with the rich basis (the issue's target)
 FIELDS = ["setting", "style", "method", "n", "seed", "ratio", "value", "demonstrator_value", "feature_distance",
-          "learn_seconds", "learn_cpu_seconds", "finish_rate", "trust_warnings", "race_warnings", "trust_reasons"]
+          "learn_seconds", "learn_cpu_seconds", "finish_rate", "fit_p_value", "trust_warnings", "race_warnings",
+          "trust_reasons"]
 
 
 def register(reproduce_subparsers) -> None:
@@ -173,17 +178,22 @@ def _racetrack(args, style, ns):
            "paper_expert_ratio": learning.policy_value(dom.mdp, paper, dom.weights) / best}
     length = ref["demo_length"] = args.demo_length or PAPER_DEMO_LENGTH.get(args.track, 20)
     rows = []
+    own = []  # the test on the demonstrator's own policy: flagged at the test's level, alpha, by chance alone
     for seed in range(args.seeds):
         demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
         for n in ns:
+            own.append(not policy_fit(dom.mdp, demos[:n], plan, seed=seed).fits)
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
+                fit = policy_fit(dom.mdp, demos[:n], policy, seed=seed)
                 v = learning.policy_value(dom.mdp, policy, dom.weights)
                 mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
                 rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": v / best, "value": v, "demonstrator_value": best,
                              "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs, "learn_cpu_seconds": cpu,
-                             "finish_rate": float("nan"), **_trust(distrust, [])})
+                             "finish_rate": float("nan"), "fit_p_value": fit.p_value,
+                             **_trust(distrust, [] if fit.fits else [fit.reason(registry.method(method).label)])})
+    ref["demonstrator_fit_flags"] = (int(sum(own)), len(own))
     return rows, ref
 
 
@@ -234,7 +244,7 @@ def _mujoco(args, style, ns):
                              "ratio": sc.value / demonstrator.value, "value": sc.value,
                              "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
                              "learn_seconds": secs, "learn_cpu_seconds": cpu, "finish_rate": sc.finish_rate,
-                             **_trust(distrust, flags)})
+                             "fit_p_value": float("nan"), **_trust(distrust, flags)})
     env.close()
     cenv.close()
     return rows, ref
@@ -242,7 +252,9 @@ def _mujoco(args, style, ns):
 
 def _trust(learner: list[str], race: list[str]) -> dict:
     """A run's trust columns: every reason not to trust it (the learner's TrustWarnings, then the
-    race's checks of :func:`experiments.mujoco.style_race.race_flags`, as ``race --style`` shows them)."""
+    checks beyond the learner's own report, counted in ``race_warnings``: in MuJoCo the race's
+    checks of :func:`experiments.mujoco.style_race.race_flags`, as ``race --style`` shows them; on
+    the discrete racetrack the model's policy fit, :func:`learning.policy_fit`)."""
     return {"trust_warnings": len(learner) + len(race), "race_warnings": len(race),
             "trust_reasons": " | ".join(learner + race)}
 
@@ -278,7 +290,9 @@ def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *
     header = stamp(command)
     if note:
         header = header[:-1] + f" {note}_"  # inside the stamp's italics
-    atomic_write_text(out / f"{name}.csv", csv_text(rows, FIELDS, header=header.strip("_")))
+    # rows read back from CSVs written before the policy fit test carry no p-value
+    csv_rows = [{"fit_p_value": float("nan"), **r} for r in rows]
+    atomic_write_text(out / f"{name}.csv", csv_text(csv_rows, FIELDS, header=header.strip("_")))
     atomic_write_text(out / f"{name}.md", _markdown(rows, refs, header))
     atomic_write_bytes(out / f"{name}.png", _figure(rows, refs))
     print(f"wrote {out / name}.csv, .md, .png")
@@ -334,7 +348,15 @@ def trust_claims(rows: list[dict], refs: list[dict]) -> list[str]:
             if setting == "mujoco":
                 line += (f"; {len(none)} finish none of their MuJoCo episodes, {sum(map(_flagged, none))} of them "
                          "flagged")
+            else:
+                fit = [r for r in mine if float(r.get("race_warnings") or 0) > 0]
+                line += f", {len(fit)} of them by the model's policy fit (p < {FIT_ALPHA:g})"
             out.append(line + ".")
+    for ref in refs:
+        if "demonstrator_fit_flags" in ref:
+            a, b = ref["demonstrator_fit_flags"]
+            out.append(f"* {ref['setting']}, {ref['style']}: the policy fit test flags the demonstrator's own policy "
+                       f"in {a} of {b} (seed, n) cases (by chance alone it would flag {FIT_ALPHA:.0%} of them).")
     return out
 
 
