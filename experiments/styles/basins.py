@@ -1,0 +1,106 @@
+"""Is bootstrapped MMP's style shortfall its objective's or its optimiser's? A diagnostic.
+
+``python -m experiments.styles.basins [--styles ...] [--seeds N] [--output FILE]``: on the
+discrete racetrack-1 with the rich basis, one 20-step demonstration per seed (the demonstrations
+of ``apprentice reproduce styles``), bootstrapped MMP's Eq. 17 fit (:func:`learning.margin.fit`,
+the default start) beside the same DCA path started from the style's *true* reward direction
+(the expert side linearised at 10 u* / |u*|). The second start uses the hidden truth, so it is a
+diagnostic only: nothing here chooses a default or an option. If the true start ends at a lower
+objective J (at the same rho) and a higher action agreement than the default fit, the objective
+prefers a reward the default start does not reach: the optimiser's basin is (part of) the
+shortfall. If it ends no lower, the objective itself does not single out the style from one
+demonstration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from dataclasses import replace
+
+import numpy as np
+
+import learning
+import models
+from experiments.output import atomic_write_text, markdown_table, stamp
+from experiments.styles.demonstrator import style_domain, style_plan
+from experiments.styles.reproduce import DEMO_SEED
+from learning import margin
+from learning.domains.racetrack import racetrack
+from learning.domains.racetrack_styles import load_style, style_names
+from learning.maxent import expert_counts_from_demonstrations
+from learning.mdp import expert_fixed
+from learning.mmp import deviation_cost
+from learning.planning import solve
+
+DEMO_LENGTH = 20
+
+
+def _problem(mdp, trajs) -> margin.MarginProblem:
+    """Eq. 17's data exactly as :func:`learning.bootstrapped_mmp` builds it."""
+    scale = margin.feature_scale(mdp)
+    v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, "occupancy")
+    return margin.MarginProblem(mdp=mdp, demos=trajs, l=deviation_cost(mdp, trajs).reshape(-1), expert_set="hard",
+                                scale=scale, fixed=expert_fixed(mdp, trajs), v_hat=v_hat * (1 - mdp.gamma) / scale)
+
+
+def _path_from(prob: margin.MarginProblem, lin: tuple) -> margin.Fit:
+    """The DCA path of :func:`learning.margin.fit` from one starting linearisation."""
+    run = replace(prob, plans=0, phis=[], margins=[], idle=[], _aug=None, _exp=None, _aug_at=None)
+    k = prob.mdp.n_features
+    _, phi0, m0 = run.augmented(np.zeros(k))
+    run._add_cut(phi0, m0)
+    u0, _ = margin._convex_step(run, np.zeros(k), margin.RHO_PATH[0], lin, 50)
+    return margin._fit_path(run, u0, margin.RHO_PATH, 20)
+
+
+def _row(style, seed, start, fit, mdp, weights, best, cpu) -> list:
+    by_rho = {p["rho"]: p for p in fit.path}
+    chosen = by_rho[fit.rho]
+    ratio = learning.policy_value(mdp, solve(mdp, fit.w).policy, weights) / best
+    at = by_rho.get(1e-4)
+    return [style, str(seed), start, f"{fit.rho:g}", f"{chosen['agreement']:.2f}",
+            "-" if at is None else f"{at['objective']:.5f}", f"{ratio:.3f}", str(fit.plans), f"{cpu:.0f}"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m experiments.styles.basins", description=__doc__.splitlines()[0])
+    ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
+    ap.add_argument("--seeds", type=int, default=3, help="demonstration seeds 0..N-1 (default 3)")
+    ap.add_argument("--output", default=None, help="write the table to this markdown file")
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore", learning.TrustWarning)
+    base = racetrack(models.load_track("racetrack-1"))
+    rows = []
+    for name in args.styles or style_names():
+        dom = style_domain(base, load_style(name))
+        plan = style_plan(dom)
+        mdp = dom.mdp
+        best = learning.policy_value(mdp, plan, dom.weights)
+        for seed in range(args.seeds):
+            demos = learning.sample_trajectories(mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)
+            trajs = mdp.check_demonstrations(demos)
+            prob = _problem(mdp, trajs)
+            true_u = dom.weights * prob.scale
+            starts = {"default (demonstrations only)": margin._start(prob),
+                      "true reward's direction (diagnostic)": prob.expert(10.0 * true_u / np.linalg.norm(true_u))[1:]}
+            for start, lin in starts.items():
+                cpu = time.process_time()
+                fit = _path_from(prob, lin)
+                rows.append(_row(name, seed, start, fit, mdp, dom.weights, best, time.process_time() - cpu))
+                print(" | ".join(rows[-1]), flush=True)
+    table = markdown_table(["style", "seed", "start", "rho chosen", "action agreement", "J at rho = 1e-4",
+                            "ratio to the demonstrator", "exact plans", "CPU s"], rows)
+    command = "python -m experiments.styles.basins " + " ".join(argv if argv is not None else sys.argv[1:])
+    text = (f"# Bootstrapped MMP's basins on the style rewards (diagnostic)\n\n{stamp(command.strip())}\n\n"
+            f"{__doc__.split(chr(10), 2)[2].strip()}\n\n{table}\n")
+    print(table)
+    if args.output:
+        atomic_write_text(args.output, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
