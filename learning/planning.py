@@ -88,9 +88,35 @@ def bicgstab(A: sp.spmatrix, b: np.ndarray, x0: np.ndarray, *, rtol: float, maxi
     return x, info
 
 
+try:  # scipy's CSR kernel, the one ``A @ x`` ends in, without the dispatch layers around it
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - a scipy that moved it: the public product answers
+    _csr_matvec = None
+
+
+def _product(A):
+    """``x -> A @ x``: for a float CSR matrix scipy's own kernel called directly (the same sums in
+    the same order, so the same bits; the layers around it cost as much as the kernel on the
+    racetracks' few-successor rows), else the ``@`` of ``A``."""
+    if isinstance(A, _LazyTranspose):
+        return A.product
+    if _csr_matvec is None or not sp.issparse(A) or A.format != "csr" or A.dtype != np.float64:
+        return A.__matmul__
+    n, m = A.shape
+    indptr, indices, data = A.indptr, A.indices, A.data
+
+    def product(x: np.ndarray) -> np.ndarray:
+        y = np.zeros(n)
+        _csr_matvec(n, m, indptr, indices, data, np.ascontiguousarray(x, dtype=np.float64), y)
+        return y
+
+    return product
+
+
 def _bicgstab(A, b, x0, *, rtol: float, maxiter: int, psolve=None) -> tuple[np.ndarray, int, int]:
     """:func:`bicgstab` with the number of iterations it took."""
     identity = psolve is None
+    Ax = _product(A)
     b = np.asarray(b, dtype=float).ravel()
     x = np.array(x0, dtype=float).ravel()
     bnrm2 = np.sqrt(b.dot(b))
@@ -101,7 +127,7 @@ def _bicgstab(A, b, x0, *, rtol: float, maxiter: int, psolve=None) -> tuple[np.n
     rhotol = np.finfo(float).eps ** 2
     omegatol = rhotol
     rho_prev = omega = alpha = v = s = None
-    r = b - A @ x if x.any() else b.copy()
+    r = b - Ax(x) if x.any() else b.copy()
     rtilde = r.copy()
     for iteration in range(maxiter):
         if np.sqrt(r.dot(r)) < atol:
@@ -120,7 +146,7 @@ def _bicgstab(A, b, x0, *, rtol: float, maxiter: int, psolve=None) -> tuple[np.n
             s = np.empty_like(r)
             p = r.copy()
         phat = p if identity else psolve(p)
-        v = A @ phat
+        v = Ax(phat)
         rv = rtilde.dot(v)
         if rv == 0:
             return x, -11, iteration
@@ -131,7 +157,7 @@ def _bicgstab(A, b, x0, *, rtol: float, maxiter: int, psolve=None) -> tuple[np.n
             x += alpha * phat
             return x, 0, iteration
         shat = s if identity else psolve(s)
-        t = A @ shat
+        t = Ax(shat)
         omega = t.dot(s) / t.dot(t)
         x += alpha * phat
         x += omega * shat
@@ -191,10 +217,13 @@ class _LazyTranspose:
     def __init__(self, A: sp.csr_matrix):
         self._A, self._T = A, None
 
-    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+    def product(self, x: np.ndarray) -> np.ndarray:
         if self._T is None:
             self._T = self._A.T.tocsr()
-        return self._T @ x
+            self._product = _product(self._T)
+        return self._product(x)
+
+    __matmul__ = product
 
 
 def bellman_rows(mdp: MDP) -> sp.csr_matrix:

@@ -25,3 +25,20 @@ def test_bicgstab_takes_scipys_iterates_bit_for_bit():
             assert info == info_ref
             assert np.array_equal(x, x_ref)
     assert bicgstab(M, np.zeros(400), np.ones(400), rtol=1e-13, maxiter=10)[1] == 0
+
+
+def test_bicgstab_products_are_scipys_to_the_bit():
+    import scipy.sparse as sp
+
+    from learning.planning import _LazyTranspose, _product
+
+    rng = np.random.default_rng(4)
+    A = sp.random(300, 300, density=0.02, random_state=5, format="csr") + sp.eye(300, format="csr")
+    x = rng.normal(size=300)
+    assert np.array_equal(_product(A)(x), A @ x)
+    big = A.copy()
+    big.indices, big.indptr = big.indices.astype(np.int64), big.indptr.astype(np.int64)
+    assert np.array_equal(_product(big)(x), A @ x)
+    assert np.array_equal(_product(_LazyTranspose(A))(x), A.T.tocsr() @ x)
+    assert np.array_equal(_product(A.tocsc())(x), A.tocsc() @ x)  # other formats: their own product
+    assert np.array_equal(_product(A)(x[::-1].copy()[::-1]), A @ x)  # a strided vector is made contiguous
