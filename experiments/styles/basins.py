@@ -65,32 +65,46 @@ def _row(style, seed, start, fit, mdp, weights, best, cpu) -> list:
             "-" if at is None else f"{at['objective']:.5f}", f"{ratio:.3f}", str(fit.plans), f"{cpu:.0f}"]
 
 
+def _style_rows(name: str, seeds: int) -> list[list]:
+    """Both starts for each seed's demonstration of one style."""
+    warnings.simplefilter("ignore", learning.TrustWarning)
+    base = racetrack(models.load_track("racetrack-1"))
+    dom = style_domain(base, load_style(name))
+    plan = style_plan(dom)
+    mdp = dom.mdp
+    best = learning.policy_value(mdp, plan, dom.weights)
+    rows = []
+    for seed in range(seeds):
+        demos = learning.sample_trajectories(mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)
+        trajs = mdp.check_demonstrations(demos)
+        prob = _problem(mdp, trajs)
+        true_u = dom.weights * prob.scale
+        starts = {"default (demonstrations only)": margin._start(prob),
+                  "true reward's direction (diagnostic)": prob.expert(10.0 * true_u / np.linalg.norm(true_u))[1:]}
+        for start, lin in starts.items():
+            cpu = time.process_time()
+            fit = _path_from(prob, lin)
+            rows.append(_row(name, seed, start, fit, mdp, dom.weights, best, time.process_time() - cpu))
+            print(" | ".join(rows[-1]), flush=True)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.styles.basins", description=__doc__.splitlines()[0])
     ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
     ap.add_argument("--seeds", type=int, default=3, help="demonstration seeds 0..N-1 (default 3)")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes, one style each (default 1)")
     ap.add_argument("--output", default=None, help="write the table to this markdown file")
     args = ap.parse_args(argv)
-    warnings.simplefilter("ignore", learning.TrustWarning)
-    base = racetrack(models.load_track("racetrack-1"))
-    rows = []
-    for name in args.styles or style_names():
-        dom = style_domain(base, load_style(name))
-        plan = style_plan(dom)
-        mdp = dom.mdp
-        best = learning.policy_value(mdp, plan, dom.weights)
-        for seed in range(args.seeds):
-            demos = learning.sample_trajectories(mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)
-            trajs = mdp.check_demonstrations(demos)
-            prob = _problem(mdp, trajs)
-            true_u = dom.weights * prob.scale
-            starts = {"default (demonstrations only)": margin._start(prob),
-                      "true reward's direction (diagnostic)": prob.expert(10.0 * true_u / np.linalg.norm(true_u))[1:]}
-            for start, lin in starts.items():
-                cpu = time.process_time()
-                fit = _path_from(prob, lin)
-                rows.append(_row(name, seed, start, fit, mdp, dom.weights, best, time.process_time() - cpu))
-                print(" | ".join(rows[-1]), flush=True)
+    styles = args.styles or style_names()
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(args.jobs, len(styles))) as pool:
+            per_style = list(pool.map(_style_rows, styles, [args.seeds] * len(styles)))
+    else:
+        per_style = [_style_rows(name, args.seeds) for name in styles]
+    rows = [r for rs in per_style for r in rs]
     table = markdown_table(["style", "seed", "start", "rho chosen", "action agreement", "J at rho = 1e-4",
                             "ratio to the demonstrator", "exact plans", "CPU s"], rows)
     command = "python -m experiments.styles.basins " + " ".join(argv if argv is not None else sys.argv[1:])
