@@ -1,8 +1,9 @@
 """Is bootstrapped MMP's style shortfall its objective's or its optimiser's? A diagnostic.
 
-``python -m experiments.styles.basins [--styles ...] [--seeds N] [--output FILE]``: on the
-discrete racetrack-1 with the rich basis, one 20-step demonstration per seed (the demonstrations
-of ``apprentice reproduce styles``), bootstrapped MMP's Eq. 17 fit (:func:`learning.margin.fit`,
+``python -m experiments.styles.basins [--styles ...] [--seeds N] [--jobs J] [--output FILE]``: on
+the discrete racetrack-1 with the rich basis, one 20-step demonstration per seed (drawn alone
+with the seed of ``apprentice reproduce styles``; that command draws a seed's demonstrations
+together, so its n = 1 demonstration is another path), bootstrapped MMP's Eq. 17 fit (:func:`learning.margin.fit`,
 the default start) beside the same DCA path started from the style's *true* reward direction
 (the expert side linearised at 10 u* / |u*|). The second start uses the hidden truth, so it is a
 diagnostic only: nothing here chooses a default or an option. If the true start ends at a lower
