@@ -90,6 +90,15 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     return rows
 
 
+def report(module: str, title: str, doc: str, table: str, argv, output: str | None) -> None:
+    """Print a diagnostic's table; with ``output``, write it with its title, stamp and the
+    module docstring's explanation (all but its first two lines)."""
+    command = f"python -m {module} " + " ".join(argv if argv is not None else sys.argv[1:])
+    print(table)
+    if output:
+        atomic_write_text(output, f"# {title}\n\n{stamp(command.strip())}\n\n{doc.split(chr(10), 2)[2].strip()}\n\n{table}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.styles.basins", description=__doc__.splitlines()[0])
     ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
@@ -108,12 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = [r for rs in per_style for r in rs]
     table = markdown_table(["style", "seed", "start", "rho chosen", "action agreement", "J at rho = 1e-4",
                             "ratio to the demonstrator", "exact plans", "CPU s"], rows)
-    command = "python -m experiments.styles.basins " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = (f"# Bootstrapped MMP's basins on the style rewards (diagnostic)\n\n{stamp(command.strip())}\n\n"
-            f"{__doc__.split(chr(10), 2)[2].strip()}\n\n{table}\n")
-    print(table)
-    if args.output:
-        atomic_write_text(args.output, text)
+    report("experiments.styles.basins", "Bootstrapped MMP's basins on the style rewards (diagnostic)", __doc__,
+           table, argv, args.output)
     return 0
 
 

@@ -20,8 +20,8 @@ import numpy as np
 
 import learning
 import models
-from experiments.output import atomic_write_text, markdown_table, stamp
-from experiments.styles.basins import DEMO_LENGTH
+from experiments.output import markdown_table
+from experiments.styles.basins import DEMO_LENGTH, report
 from experiments.styles.demonstrator import style_domain, style_plan
 from experiments.styles.reproduce import DEMO_SEED
 from learning.domains.racetrack import racetrack
@@ -56,12 +56,8 @@ def main(argv: list[str] | None = None) -> int:
             demo = np.asarray(learning.sample_trajectories(dom.mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)[0])
             rows.append([name, str(seed), str(len(demo)), str(tied_steps(dom.mdp, dom.weights, demo))])
     table = markdown_table(["style", "seed", "demonstrated steps", "tied under the true reward"], rows)
-    command = "python -m experiments.styles.ties " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = (f"# Demonstrated actions the style's own reward leaves tied (diagnostic)\n\n{stamp(command.strip())}\n\n"
-            f"{__doc__.split(chr(10), 2)[2].strip()}\n\n{table}\n")
-    print(table)
-    if args.output:
-        atomic_write_text(args.output, text)
+    report("experiments.styles.ties", "Demonstrated actions the style's own reward leaves tied (diagnostic)", __doc__,
+           table, argv, args.output)
     return 0
 
 
