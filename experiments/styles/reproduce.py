@@ -445,12 +445,18 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
                 ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'}): not run yet",
                              fontsize=10)
                 continue
-            for m in dict.fromkeys(k[2] for k in keys):
+            methods = list(dict.fromkeys(k[2] for k in keys))
+            for mi, m in enumerate(methods):
                 ns = sorted(k[3] for k in keys if k[2] == m)
                 mean = np.array([summary[(setting, style, m, n)][0] for n in ns])
                 std = np.array([summary[(setting, style, m, n)][1] for n in ns])
-                ax.plot(ns, mean, marker="o", ms=3, label=registry.method(m).label)
-                ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
+                if len(ns) == 1:  # a band around one point is invisible: error bars, side by side, show the spread
+                    dodge = 0.3 * (mi - (len(methods) - 1) / 2) / max(len(methods) - 1, 1)
+                    ax.errorbar([ns[0] + dodge], mean, yerr=std, marker="o", ms=4, capsize=4, ls="none",
+                                label=registry.method(m).label)
+                else:
+                    ax.plot(ns, mean, marker="o", ms=3, label=registry.method(m).label)
+                    ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
             ax.axhline(1.0, color="k", lw=1.2, label="demonstrator")
             ax.axhline(ref["paper_expert_ratio"], color="grey", ls="--", lw=1, label="paper's expert")
             ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'})", fontsize=10)
