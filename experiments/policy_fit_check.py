@@ -12,42 +12,25 @@ import sys
 import warnings
 from collections import defaultdict
 
-import numpy as np
-
 import learning
-import models
 from experiments import registry
-from experiments.bench.bench_trust import FAIL_RATIO, SEEDS, SHARE, _corrupt_labels
+from experiments.bench.bench_trust import FAIL_RATIO, discrete_cases
 from experiments.output import markdown_table
-from learning.domains import gridworld
-from learning.domains.racetrack import TRUE_WEIGHTS, racetrack
 
 
 def main() -> int:
     warnings.simplefilter("ignore", learning.TrustWarning)
-    g = gridworld(16, 16, seed=0)
-    r = racetrack(models.load_track("racetrack-1"))
     counts: dict = defaultdict(lambda: [0, 0, 0, 0])  # cases, fail, flagged, flagged and not failing
-    for name, mdp, w, n, horizon, coords in (("gridworld 16x16", g.mdp, g.weights, 10, 50, g.coordinates),
-                                             ("racetrack-1 (analytic)", r.mdp, TRUE_WEIGHTS, 5, 20, r.coordinates)):
-        expert = learning.plan(mdp, w)
-        best = learning.average_reward(mdp, expert, w, horizon)
-        ctx = registry.Context(expert, coords)
-        for seed in SEEDS:
-            clean = learning.sample_trajectories(mdp, expert, n, horizon, seed=seed)
-            noisy = (1 - SHARE) * expert + SHARE / mdp.n_actions
-            for kind, demos in (("clean", clean),
-                                ("labels 30 %", _corrupt_labels(clean, SHARE, mdp.n_actions, np.random.default_rng(seed))),
-                                ("random 30 %", learning.sample_trajectories(mdp, noisy, n, horizon, seed=seed))):
-                for method in (registry.BOOTSTRAPPED_MMP, registry.COMPARED):
-                    policy = method.learn(mdp, demos, ctx, {}).policy
-                    fails = learning.average_reward(mdp, policy, w, horizon) / best < FAIL_RATIO
-                    flagged = not learning.policy_fit(mdp, demos, policy, seed=seed).fits
-                    c = counts[(name, kind)]
-                    c[0] += 1
-                    c[1] += fails
-                    c[2] += flagged
-                    c[3] += flagged and not fails
+    for name, mdp, w, horizon, ctx, best, seed, kind, demos in discrete_cases():
+        for method in (registry.BOOTSTRAPPED_MMP, registry.COMPARED):
+            policy = method.learn(mdp, demos, ctx, {}).policy
+            fails = learning.average_reward(mdp, policy, w, horizon) / best < FAIL_RATIO
+            flagged = not learning.policy_fit(mdp, demos, policy, seed=seed).fits
+            c = counts[(name, kind)]
+            c[0] += 1
+            c[1] += fails
+            c[2] += flagged
+            c[3] += flagged and not fails
     rows = [[name, kind, str(c[0]), str(c[1]), f"{c[2]}/{c[0]}", str(c[3])] for (name, kind), c in counts.items()]
     print(markdown_table(["domain", "demonstrations", "cases", "fail", "policy fit flags", "flagged, not failing"], rows))
     return 0

@@ -53,6 +53,7 @@ from .trust import AGREEMENT_THRESHOLD, q_agreement
 
 EXPERT_SETS = ("monte-carlo", "hard")
 RHO_PATH = tuple(10.0 ** -np.arange(0, 7, 2))
+MAX_DCA = 20  # DCA steps per rho
 _MULTI_START_FEATURES = 8
 
 
@@ -301,7 +302,20 @@ def _starts(prob: MarginProblem) -> list[tuple]:
     return starts
 
 
-def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca: int = 20) -> Fit:
+def first_point(prob: MarginProblem, lin: tuple, rho: float) -> tuple[MarginProblem, np.ndarray]:
+    """A fresh run of ``prob`` (its own cutting planes and warm starts) and the first point of
+    its path: the convex step at ``rho`` from u = 0 with the expert side linearised as ``lin``."""
+    run = replace(prob, plans=0, phis=[], margins=[], idle=[], _aug=None, _exp=None, _aug_at=None)
+    if hasattr(prob, "_max_agree"):
+        run._max_agree = prob._max_agree
+    k = prob.mdp.n_features
+    _, phi0, m0 = run.augmented(np.zeros(k))
+    run._add_cut(phi0, m0)
+    u0, _ = _convex_step(run, np.zeros(k), rho, lin, 50)
+    return run, u0
+
+
+def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca: int = MAX_DCA) -> Fit:
     """Minimise J along the rho path (or at the given ``rho``) and pick rho by action agreement.
 
     The path is followed once from each of :func:`_starts`, each with its own cutting planes
@@ -315,14 +329,8 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
     if any(r <= 0 for r in path_rhos):
         raise ValueError(f"rho must be > 0, got {path_rhos}")
     best, plans, firsts = None, 0, []
-    k = prob.mdp.n_features
     for lin in _starts(prob):
-        run = replace(prob, plans=0, phis=[], margins=[], idle=[], _aug=None, _exp=None, _aug_at=None)
-        if hasattr(prob, "_max_agree"):
-            run._max_agree = prob._max_agree
-        f0, phi0, m0 = run.augmented(np.zeros(k))
-        run._add_cut(phi0, m0)
-        u0, _ = _convex_step(run, np.zeros(k), path_rhos[0], lin, 50)
+        run, u0 = first_point(prob, lin, path_rhos[0])
         if any(np.allclose(u0, v, rtol=1e-6, atol=1e-9) for v in firsts):
             plans += run.plans  # the same first point as an earlier start: the same path
             continue

@@ -135,13 +135,29 @@ def _learn(
     return _finish(mdp, demos, name, greedy, w, its, history, t0, info, converged, min(history))
 
 
+def margin_problem(mdp: MDP, trajs, *, expert_set: str, unvisited_cost: float = 0.0, fixed=None,
+                   v_hat=None) -> margin.MarginProblem:
+    """Eq. 8 / 17's data for :func:`learning.margin.fit`: the margin of Eq. 9, the feature scale,
+    the expert's counts ``v_hat`` (Eq. 13, occupancy-scaled) in per-step normalised units."""
+    scale = margin.feature_scale(mdp)
+    l = deviation_cost(mdp, trajs, unvisited=unvisited_cost).reshape(-1)
+    return margin.MarginProblem(mdp=mdp, demos=trajs, l=l, expert_set=expert_set, scale=scale, fixed=fixed,
+                                v_hat=None if v_hat is None else v_hat * (1.0 - mdp.gamma) / scale)
+
+
+def bootstrapped_inputs(mdp: MDP, trajs) -> tuple:
+    """What bootstrapped MMP adds to :func:`margin_problem`: the forced rows of G_piE (Eq. 18)
+    and the occupancy-scaled Monte Carlo counts its DCA starts from."""
+    from .maxent import expert_counts_from_demonstrations
+
+    v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, "occupancy")
+    return expert_fixed(mdp, trajs), v_hat
+
+
 def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost: float, name: str,
                fixed=None, v_hat=None) -> LearnerResult:
     t0 = time.perf_counter()
-    scale = margin.feature_scale(mdp)
-    l = deviation_cost(mdp, demos, unvisited=unvisited_cost).reshape(-1)
-    prob = margin.MarginProblem(mdp=mdp, demos=demos, l=l, expert_set=expert_set, scale=scale, fixed=fixed,
-                                v_hat=None if v_hat is None else v_hat * (1.0 - mdp.gamma) / scale)
+    prob = margin_problem(mdp, demos, expert_set=expert_set, unvisited_cost=unvisited_cost, fixed=fixed, v_hat=v_hat)
     fit = margin.fit(prob, rho=rho)
     greedy = solve(mdp, fit.w)
     info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho,
@@ -223,14 +239,12 @@ def bootstrapped_mmp(
     """
     mdp = with_initial(mdp, demos, initial)
     trajs = mdp.check_demonstrations(demos)
-    fixed = expert_fixed(mdp, trajs)
     _check_optimizer(mdp, optimizer, rho, q, lam, step, schedule, iterations, tol, unvisited_cost, w0)
     if optimizer == "dca":
-        from .maxent import expert_counts_from_demonstrations
-
-        v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, "occupancy")
+        fixed, v_hat = bootstrapped_inputs(mdp, trajs)
         return _learn_dca(mdp, trajs, expert_set="hard", rho=rho, unvisited_cost=unvisited_cost,
                           name="bootstrapped_mmp", fixed=fixed, v_hat=v_hat)
+    fixed = expert_fixed(mdp, trajs)
 
     def factory():
         def expert_term(w, state):

@@ -215,15 +215,12 @@ class _LazyTranspose:
     """A^T for BiCGSTAB, converted to CSR at its first product (never if the LU answers)."""
 
     def __init__(self, A: sp.csr_matrix):
-        self._A, self._T = A, None
+        self._A, self._product = A, None
 
     def product(self, x: np.ndarray) -> np.ndarray:
-        if self._T is None:
-            self._T = self._A.T.tocsr()
-            self._product = _product(self._T)
+        if self._product is None:
+            self._product = _product(self._A.T.tocsr())
         return self._product(x)
-
-    __matmul__ = product
 
 
 def bellman_rows(mdp: MDP) -> sp.csr_matrix:

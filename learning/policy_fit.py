@@ -80,7 +80,7 @@ def _records(mdp: MDP, pi: np.ndarray, starts: np.ndarray, lengths: np.ndarray, 
 
 
 def policy_fit(mdp: MDP, demos, policy, *, samples: int = FIT_SAMPLES, seed: int = 0,
-                      alpha: float = FIT_ALPHA) -> PolicyFit:
+               alpha: float = FIT_ALPHA) -> PolicyFit:
     """Test whether ``demos`` look like trajectories of ``policy`` (S, A) in ``mdp`` (see the module).
 
     ``samples`` model draws of the demonstrations (same first states and lengths) give the

@@ -55,7 +55,11 @@ def _judge(mdp, demos, method, ctx) -> dict:
             "value": trust.value_agreement}
 
 
-def _discrete(quick: bool) -> list[dict]:
+def discrete_cases(seeds=SEEDS):
+    """The bench's discrete cases, one per (domain, seed, demonstrations):
+    ``(domain name, mdp, true weights, horizon, Context, expert's average reward, seed, kind, demos)``
+    for the gridworld and the analytic racetrack-1, clean, with 30 % of the labels replaced, and
+    from a demonstrator acting at random 30 % of the time."""
     import learning
     import models
     from experiments import registry
@@ -66,23 +70,31 @@ def _discrete(quick: bool) -> list[dict]:
     r = racetrack(models.load_track("racetrack-1"))
     domains = [("gridworld 16x16", g.mdp, g.weights, 10, 50, g.coordinates),
                ("racetrack-1 (analytic)", r.mdp, TRUE_WEIGHTS, 5, 20, r.coordinates)]
-    rows = []
     for name, mdp, w, n, horizon, coords in domains:
         expert = learning.plan(mdp, w)
         best = learning.average_reward(mdp, expert, w, horizon)
         ctx = registry.Context(expert, coords)
-        for seed in SEEDS[:1] if quick else SEEDS:
+        for seed in seeds:
             clean = learning.sample_trajectories(mdp, expert, n, horizon, seed=seed)
             kinds = (("clean", clean),
                      ("labels 30 %", _corrupt_labels(clean, SHARE, mdp.n_actions, np.random.default_rng(seed))),
                      ("random 30 %", learning.sample_trajectories(mdp, (1 - SHARE) * expert + SHARE / mdp.n_actions,
                                                                   n, horizon, seed=seed)))
             for kind, demos in kinds:
-                for method in (registry.BOOTSTRAPPED_MMP, registry.COMPARED):
-                    j = _judge(mdp, demos, method, ctx)
-                    ratio = learning.average_reward(mdp, j.pop("policy"), w, horizon) / best
-                    rows.append({"domain": name, "demos": kind, "seed": seed, "method": method.key,
-                                 "outcome": f"{ratio:.3f} of optimal", "fails": ratio < FAIL_RATIO, **j})
+                yield name, mdp, w, horizon, ctx, best, seed, kind, demos
+
+
+def _discrete(quick: bool) -> list[dict]:
+    import learning
+    from experiments import registry
+
+    rows = []
+    for name, mdp, w, horizon, ctx, best, seed, kind, demos in discrete_cases(SEEDS[:1] if quick else SEEDS):
+        for method in (registry.BOOTSTRAPPED_MMP, registry.COMPARED):
+            j = _judge(mdp, demos, method, ctx)
+            ratio = learning.average_reward(mdp, j.pop("policy"), w, horizon) / best
+            rows.append({"domain": name, "demos": kind, "seed": seed, "method": method.key,
+                         "outcome": f"{ratio:.3f} of optimal", "fails": ratio < FAIL_RATIO, **j})
     return rows
 
 

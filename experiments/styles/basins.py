@@ -19,7 +19,6 @@ import argparse
 import sys
 import time
 import warnings
-from dataclasses import replace
 
 import numpy as np
 
@@ -31,30 +30,27 @@ from experiments.styles.reproduce import DEMO_SEED
 from learning import margin
 from learning.domains.racetrack import racetrack
 from learning.domains.racetrack_styles import load_style, style_names
-from learning.maxent import expert_counts_from_demonstrations
-from learning.mdp import expert_fixed
-from learning.mmp import deviation_cost
+from learning.mmp import bootstrapped_inputs, margin_problem
 from learning.planning import solve
 
 DEMO_LENGTH = 20
 
 
+def one_demonstration(mdp, plan, seed: int) -> list:
+    """The seed's single demonstration of ``DEMO_LENGTH`` steps, drawn alone (see the module)."""
+    return learning.sample_trajectories(mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)
+
+
 def _problem(mdp, trajs) -> margin.MarginProblem:
     """Eq. 17's data exactly as :func:`learning.bootstrapped_mmp` builds it."""
-    scale = margin.feature_scale(mdp)
-    v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, "occupancy")
-    return margin.MarginProblem(mdp=mdp, demos=trajs, l=deviation_cost(mdp, trajs).reshape(-1), expert_set="hard",
-                                scale=scale, fixed=expert_fixed(mdp, trajs), v_hat=v_hat * (1 - mdp.gamma) / scale)
+    fixed, v_hat = bootstrapped_inputs(mdp, trajs)
+    return margin_problem(mdp, trajs, expert_set="hard", fixed=fixed, v_hat=v_hat)
 
 
 def _path_from(prob: margin.MarginProblem, lin: tuple) -> margin.Fit:
     """The DCA path of :func:`learning.margin.fit` from one starting linearisation."""
-    run = replace(prob, plans=0, phis=[], margins=[], idle=[], _aug=None, _exp=None, _aug_at=None)
-    k = prob.mdp.n_features
-    _, phi0, m0 = run.augmented(np.zeros(k))
-    run._add_cut(phi0, m0)
-    u0, _ = margin._convex_step(run, np.zeros(k), margin.RHO_PATH[0], lin, 50)
-    return margin._fit_path(run, u0, margin.RHO_PATH, 20)
+    run, u0 = margin.first_point(prob, lin, margin.RHO_PATH[0])
+    return margin._fit_path(run, u0, margin.RHO_PATH, margin.MAX_DCA)
 
 
 def _row(style, seed, start, fit, mdp, weights, best, cpu) -> list:
@@ -76,8 +72,7 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     best = learning.policy_value(mdp, plan, dom.weights)
     rows = []
     for seed in range(seeds):
-        demos = learning.sample_trajectories(mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)
-        trajs = mdp.check_demonstrations(demos)
+        trajs = mdp.check_demonstrations(one_demonstration(mdp, plan, seed))
         prob = _problem(mdp, trajs)
         true_u = dom.weights * prob.scale
         starts = {"default (demonstrations only)": margin._start(prob),

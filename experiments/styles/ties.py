@@ -18,24 +18,22 @@ import sys
 
 import numpy as np
 
-import learning
 import models
 from experiments.output import markdown_table
-from experiments.styles.basins import DEMO_LENGTH, report
+from experiments.styles.basins import one_demonstration, report
 from experiments.styles.demonstrator import style_domain, style_plan
-from experiments.styles.reproduce import DEMO_SEED
 from learning.domains.racetrack import racetrack
 from learning.domains.racetrack_styles import load_style, style_names
 from learning.planning import solve
+from learning.trust import TIE_TOL
 
-TIE = 1e-9  # relative to max |Q|, as learning.trust's TIE_TOL
 
 
 def tied_steps(mdp, weights, demo: np.ndarray) -> int:
-    """Demonstrated steps (s, a) with max_{b != a} Q(s, b) >= Q(s, a) - TIE max |Q| under ``weights``
+    """Demonstrated steps (s, a) with max_{b != a} Q(s, b) >= Q(s, a) - TIE_TOL max |Q| under ``weights``
     (ties, or a worse demonstrated action)."""
     Q = solve(mdp, weights).Q.reshape(mdp.n_states, mdp.n_actions)
-    tol = TIE * float(np.abs(Q).max())
+    tol = TIE_TOL * float(np.abs(Q).max())
     s, a = demo[:, 0], demo[:, 1]
     others = Q[s].copy()
     others[np.arange(len(s)), a] = -np.inf
@@ -53,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         dom = style_domain(base, load_style(name))
         plan = style_plan(dom)
         for seed in range(args.seeds):
-            demo = np.asarray(learning.sample_trajectories(dom.mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)[0])
+            demo = np.asarray(one_demonstration(dom.mdp, plan, seed)[0])
             rows.append([name, str(seed), str(len(demo)), str(tied_steps(dom.mdp, dom.weights, demo))])
     table = markdown_table(["style", "seed", "demonstrated steps", "tied under the true reward"], rows)
     report("experiments.styles.ties", "Demonstrated actions the style's own reward leaves tied (diagnostic)", __doc__,
