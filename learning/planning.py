@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
 
 from .flow import bellman_matrix, feature_counts, policy_rows, policy_transitions, state_action_occupancy
 from .mdp import MDP, fixed_rows
@@ -88,10 +89,26 @@ def bicgstab(A: sp.spmatrix, b: np.ndarray, x0: np.ndarray, *, rtol: float, maxi
     return x, info
 
 
-try:  # scipy's CSR kernel, the one ``A @ x`` ends in, without the dispatch layers around it
+try:  # scipy's CSR kernels, the ones ``A @ x`` and ``A[rows]`` end in, without the layers around them
     from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - a scipy that moved it: the public product answers
-    _csr_matvec = None
+    from scipy.sparse._sparsetools import csr_row_index as _csr_row_index
+except ImportError:  # pragma: no cover - a scipy that moved them: the public operations answer
+    _csr_matvec = _csr_row_index = None
+
+
+def take_rows(A: sp.csr_matrix, rows: np.ndarray) -> sp.csr_matrix:
+    """``A[rows]`` for a CSR matrix and an integer index array: the same matrix, from scipy's own
+    kernel (policy iteration takes a policy's rows twice per sweep; the checks around the kernel
+    cost three times what it does on the racetracks)."""
+    if _csr_row_index is None or A.indices.dtype != A.indptr.dtype:
+        return A[rows]
+    idx = np.asarray(rows, dtype=A.indptr.dtype)
+    indptr = np.zeros(idx.size + 1, dtype=A.indptr.dtype)
+    np.cumsum(A.indptr[idx + 1] - A.indptr[idx], out=indptr[1:])
+    indices = np.empty(indptr[-1], dtype=A.indices.dtype)
+    data = np.empty(indptr[-1], dtype=A.data.dtype)
+    _csr_row_index(idx.size, idx, A.indptr, A.indices, A.data, indices, data)
+    return sp.csr_matrix((data, indices, indptr), shape=(idx.size, A.shape[1]), copy=False)
 
 
 def _product(A):
@@ -170,7 +187,11 @@ class BellmanFactor:
     """Solves with M = I - gamma P_pi, given M's CSR rows (= M^T in CSC, no copy).
 
     ``values(b, x0)`` solves M x = b (policy evaluation); ``occupancy(alpha, x0)`` solves
-    M^T x = alpha (the flow equations of Eq. 5). With a warm start ``x0`` (the previous
+    M^T x = alpha (the flow equations of Eq. 5).
+
+    With ``order`` (from :func:`component_order`: M is block upper triangular in it) both
+    are solved by one sparse LU of the permuted M in that order, which fills in only inside
+    the strongly connected components. Otherwise, with a warm start ``x0`` (the previous
     policy's solution inside a policy iteration or a subgradient loop) a BiCGSTAB solve to
     a relative residual of 1e-13 is tried first: successive policies differ in few states,
     so it converges in a few sparse products, cheaper on large models than SuperLU's
@@ -179,36 +200,93 @@ class BellmanFactor:
     lazily) answers.
     """
 
-    def __init__(self, rows: sp.csr_matrix, *, block: bool = False):
+    def __init__(self, rows: sp.csr_matrix, *, block: bool = False, order: np.ndarray | None = None):
         self._rows = rows
         self._block = block
+        self._order = order
         self._lu = None
 
     def _factor(self):
         if self._lu is None:
             n = self._rows.shape[0]
-            MT = sp.csc_matrix((self._rows.data, self._rows.indices, self._rows.indptr), shape=(n, n))
-            self._lu = spla.splu(MT, **(_BLOCK_LU_OPTIONS if self._block else _LU_OPTIONS))
+            if self._order is not None:
+                self._lu = _ordered_lu(self._rows, self._order)
+            else:
+                MT = sp.csc_matrix((self._rows.data, self._rows.indices, self._rows.indptr), shape=(n, n))
+                self._lu = spla.splu(MT, **(_BLOCK_LU_OPTIONS if self._block else _LU_OPTIONS))
         return self._lu
 
     def _krylov(self, A, b: np.ndarray, x0: np.ndarray | None) -> np.ndarray | None:
-        if x0 is None or self._lu is not None or self._rows.shape[0] < _KRYLOV_MIN_STATES:
+        if (x0 is None or self._lu is not None or self._order is not None
+                or self._rows.shape[0] < _KRYLOV_MIN_STATES):
             return None
         x, info = bicgstab(A, b, x0, rtol=_KRYLOV_RTOL, maxiter=_KRYLOV_MAXITER)
         if info != 0 or not np.all(np.isfinite(x)):
             return None
         return x
 
+    def _ordered_solve(self, b: np.ndarray, trans: str) -> np.ndarray:
+        x = np.empty_like(b)
+        x[self._order] = self._factor().solve(b[self._order], trans=trans)
+        return x
+
     def values(self, b: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         b = np.asarray(b, dtype=float)
+        if self._order is not None:
+            return _check_finite(self._ordered_solve(b, "T"))
         x = self._krylov(self._rows, b, x0)
         return _check_finite(self._factor().solve(b, trans="T") if x is None else x)
 
     def occupancy(self, alpha: np.ndarray, x0: np.ndarray | None = None) -> np.ndarray:
         alpha = np.asarray(alpha, dtype=float)
+        if self._order is not None:
+            return _check_finite(self._ordered_solve(alpha, "N"))
         # M^T's own CSR: its products are the CSC transpose's, in the same order, at half the cost
         x = self._krylov(_LazyTranspose(self._rows), alpha, x0)
         return _check_finite(self._factor().solve(alpha) if x is None else x)
+
+
+# The largest strongly connected component (as a share of the states) up to which
+# component_order is used: fill-in stays inside the components. The analytic racetracks'
+# policies have one of 7-18 % of the states beside singletons (LU 2 ms on racetrack-1); on
+# the MuJoCo-estimated racetrack-1 (4.8 entries per row) 19-33 %, where the ordered LU took
+# 14-17 ms against 11-24 ms for a warm BiCGSTAB solve of the values alone. A policy graph that
+# is one big cycle (a gridworld with slip) gets nothing from the order.
+_COMPONENT_SHARE = 1.0 / 3.0
+_ORDERED_LU_OPTIONS = dict(permc_spec="NATURAL", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+
+
+def component_order(rows: sp.csr_matrix) -> np.ndarray | None:
+    """States ordered so that M = I - gamma P_pi (CSR ``rows``) is block upper triangular, the
+    strongly connected components of P_pi's graph in topological order; None when the largest
+    holds more than ``_COMPONENT_SHARE`` of the states.
+
+    A car that only moves forward has a nearly acyclic policy graph: on racetrack-1 a policy's
+    LU in this order costs about 2 ms, against 13 ms for a warm BiCGSTAB solve and 26 ms for
+    SuperLU's own minimum-degree ordering, and the same factor answers Eq. 5's transpose.
+    """
+    n = rows.shape[0]
+    n_comp, label = connected_components(rows, directed=True, connection="strong")
+    if np.bincount(label).max() > _COMPONENT_SHARE * n:
+        return None
+    # scipy's algorithm (Pearce's) numbers the components in reverse topological order, so an
+    # edge s -> s' has label[s] >= label[s']; that is not its documented contract, so it is checked
+    source = np.repeat(label, np.diff(rows.indptr))
+    if np.any(source < label[rows.indices]):
+        return None
+    return np.argsort(-label, kind="stable")
+
+
+def _ordered_lu(rows: sp.csr_matrix, order: np.ndarray):
+    """SuperLU of M permuted symmetrically by ``order``, in that order (no reordering, no pivoting)."""
+    n = rows.shape[0]
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    Mp = take_rows(rows, order)
+    # M's CSR rows in the new order are M^T's CSC columns: SuperLU factors M^T, solve(trans="T") is M
+    MT = sp.csc_matrix((Mp.data, rank[Mp.indices], Mp.indptr), shape=(n, n))
+    MT.sort_indices()
+    return spla.splu(MT, **_ORDERED_LU_OPTIONS)
 
 
 class _LazyTranspose:
@@ -230,7 +308,14 @@ def bellman_rows(mdp: MDP) -> sp.csr_matrix:
 
 def policy_factor(mdp: MDP, policy: np.ndarray) -> BellmanFactor:
     """The solver of I - gamma P_pi for a checked policy (S, A): values and Eq. 5."""
-    return BellmanFactor(bellman_matrix(mdp, policy))
+    return _factor_of(bellman_matrix(mdp, policy))
+
+
+def _factor_of(rows: sp.csr_matrix) -> BellmanFactor:
+    """The solver for M's rows: in component order on large nearly acyclic models (see
+    :func:`component_order`), else warm BiCGSTAB with the LU behind it."""
+    order = component_order(rows) if rows.shape[0] >= _KRYLOV_MIN_STATES else None
+    return BellmanFactor(rows, order=order)
 
 
 def evaluate(mdp: MDP, policy: np.ndarray, reward) -> np.ndarray:
@@ -303,13 +388,13 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
         r_mix = (mix_rows * R[mix_states]).sum(axis=1)
     for it in range(1, max_iter + 1):
         rows = arange * A + actions
-        M = B[rows]
+        M = take_rows(B, rows)
         r_pi = r[rows]
         if mix_states.size:
             M = _replace_rows(M, mix_states, B_mix)
             r_pi = r_pi.copy()
             r_pi[mix_states] = r_mix
-        lu = BellmanFactor(M)
+        lu = _factor_of(M)
         V = lu.values(r_pi, V)
         Q = R + mdp.gamma * (mdp.T @ V).reshape(S, A)
         best = np.argmax(Q, axis=1)
