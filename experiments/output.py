@@ -16,7 +16,8 @@ from pathlib import Path
 
 from sim.files import atomic_write_bytes, atomic_write_text
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "csv_text", "machine_description", "markdown_table", "stamp"]
+__all__ = ["atomic_write_bytes", "atomic_write_text", "csv_text", "diagnostic_report", "machine_description", "markdown_table",
+           "stamp"]
 
 
 def machine_description() -> str:
@@ -77,3 +78,12 @@ def output_dir(chosen: str | Path | None, *, quick: bool, name: str) -> Path:
         raise ValueError(f"--quick writes a smoke run, not the committed {COMMITTED}/; leave out the output "
                          f"directory (runs/{name}-quick/) or name another")
     return chosen
+
+
+def diagnostic_report(module: str, title: str, doc: str, table: str, argv, output: str | None) -> None:
+    """Print a diagnostic's table; with ``output``, write it with its title, stamp and the
+    module docstring's explanation (all but its first two lines)."""
+    command = f"python -m {module} " + " ".join(argv if argv is not None else sys.argv[1:])
+    print(table)
+    if output:
+        atomic_write_text(output, f"# {title}\n\n{stamp(command.strip())}\n\n{doc.split(chr(10), 2)[2].strip()}\n\n{table}\n")

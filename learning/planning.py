@@ -394,7 +394,9 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
             M = _replace_rows(M, mix_states, B_mix)
             r_pi = r_pi.copy()
             r_pi[mix_states] = r_mix
-        lu = _factor_of(M)
+        # a warm start from a plan of the same policy (a cutting-plane loop's previous plan) begins
+        # with its matrix: its ordered LU is the one a new factorisation would build
+        lu = init.factor if it == 1 and _same_ordered_matrix(init, M) else _factor_of(M)
         V = lu.values(r_pi, V)
         Q = R + mdp.gamma * (mdp.T @ V).reshape(S, A)
         best = np.argmax(Q, axis=1)
@@ -408,6 +410,15 @@ def solve(mdp: MDP, reward, *, fixed=None, init=None, max_iter: int = 10_000) ->
             return Plan(pi, actions, V, Q, float(mdp.initial @ V), it, lu)
         actions = np.where(improve, best, actions)
     raise RuntimeError(f"policy iteration did not converge in {max_iter} iterations")
+
+
+def _same_ordered_matrix(init, M: sp.csr_matrix) -> bool:
+    """Whether ``init`` is a Plan whose factor is an ordered LU of exactly the matrix ``M``."""
+    f = init.factor if isinstance(init, Plan) else None
+    if not isinstance(f, BellmanFactor) or f._order is None or f._rows.shape != M.shape or f._rows.nnz != M.nnz:
+        return False
+    return all(np.array_equal(a, b) for a, b in ((f._rows.indptr, M.indptr), (f._rows.indices, M.indices),
+                                                 (f._rows.data, M.data)))
 
 
 def _replace_rows(P: sp.csr_matrix, states: np.ndarray, rows: sp.csr_matrix) -> sp.csr_matrix:

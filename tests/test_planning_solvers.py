@@ -128,6 +128,19 @@ def test_policy_iteration_in_component_order_finds_the_same_plan_as_the_lu():
     assert np.array_equal(fast.actions, slow.actions)
     assert np.allclose(fast.V, slow.V, rtol=1e-10, atol=1e-10)
     assert np.isclose(fast.occupancy(mdp).sum(), 1 / (1 - 0.95), rtol=1e-10)
+    # a warm start from a plan of the same policy begins with that plan's factor: the same bits as
+    # factorising afresh
+    w2 = np.array([1.0, -0.4])
+    assert planning._same_ordered_matrix(fast, mdp.bellman_rows[np.arange(n) * A + fast.actions])
+    reused = planning.solve(mdp, w2, init=fast)
+    original = planning._same_ordered_matrix
+    try:
+        planning._same_ordered_matrix = lambda init, M: False
+        fresh = planning.solve(mdp, w2, init=fast)
+    finally:
+        planning._same_ordered_matrix = original
+    assert np.array_equal(reused.actions, fresh.actions) and np.array_equal(reused.V, fresh.V)
+    assert not planning._same_ordered_matrix(slow, mdp.bellman_rows[np.arange(n) * A + slow.actions])
 
 
 def test_take_rows_is_scipys_row_indexing():

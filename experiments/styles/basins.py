@@ -24,7 +24,7 @@ import numpy as np
 
 import learning
 import models
-from experiments.output import atomic_write_text, markdown_table, stamp
+from experiments.output import diagnostic_report, markdown_table
 from experiments.styles.demonstrator import style_domain, style_plan
 from experiments.styles.reproduce import DEMO_SEED
 from learning import margin
@@ -85,15 +85,6 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     return rows
 
 
-def report(module: str, title: str, doc: str, table: str, argv, output: str | None) -> None:
-    """Print a diagnostic's table; with ``output``, write it with its title, stamp and the
-    module docstring's explanation (all but its first two lines)."""
-    command = f"python -m {module} " + " ".join(argv if argv is not None else sys.argv[1:])
-    print(table)
-    if output:
-        atomic_write_text(output, f"# {title}\n\n{stamp(command.strip())}\n\n{doc.split(chr(10), 2)[2].strip()}\n\n{table}\n")
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.styles.basins", description=__doc__.splitlines()[0])
     ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
@@ -112,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [r for rs in per_style for r in rs]
     table = markdown_table(["style", "seed", "start", "rho chosen", "action agreement", "J at rho = 1e-4",
                             "ratio to the demonstrator", "exact plans", "CPU s"], rows)
-    report("experiments.styles.basins", "Bootstrapped MMP's basins on the style rewards (diagnostic)", __doc__,
+    diagnostic_report("experiments.styles.basins", "Bootstrapped MMP's basins on the style rewards (diagnostic)", __doc__,
            table, argv, args.output)
     return 0
 
