@@ -266,7 +266,7 @@ def component_order(rows: sp.csr_matrix) -> np.ndarray | None:
     SuperLU's own minimum-degree ordering, and the same factor answers Eq. 5's transpose.
     """
     n = rows.shape[0]
-    n_comp, label = connected_components(rows, directed=True, connection="strong")
+    _, label = connected_components(rows, directed=True, connection="strong")
     if np.bincount(label).max() > _COMPONENT_SHARE * n:
         return None
     # scipy's algorithm (Pearce's) numbers the components in reverse topological order, so an
@@ -313,7 +313,9 @@ def policy_factor(mdp: MDP, policy: np.ndarray) -> BellmanFactor:
 
 def _factor_of(rows: sp.csr_matrix) -> BellmanFactor:
     """The solver for M's rows: in component order on large nearly acyclic models (see
-    :func:`component_order`), else warm BiCGSTAB with the LU behind it."""
+    :func:`component_order`), else warm BiCGSTAB with the LU behind it. Below
+    ``_KRYLOV_MIN_STATES`` states the LU with its own ordering answers, as it always has (on
+    the gridworlds it is the faster one, and their results stay bit for bit)."""
     order = component_order(rows) if rows.shape[0] >= _KRYLOV_MIN_STATES else None
     return BellmanFactor(rows, order=order)
 
