@@ -35,7 +35,6 @@ from experiments.output import diagnostic_report, markdown_table
 def _learn_both(mdp, demos, ctx, entries, weights) -> list[list]:
     import learning
     import learning.planning as planning
-
     from learning.margin import feature_scale
 
     feature_scale(mdp)  # kept per model: computed here so that neither timed run pays for it

@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown_table(["style", "seed", "start", "rho chosen", "action agreement", "J at rho = 1e-4",
                             "ratio to the demonstrator", "exact plans", "CPU s"], rows)
     diagnostic_report("experiments.styles.basins", "Bootstrapped MMP's basins on the style rewards (diagnostic)", __doc__,
-           table, argv, args.output)
+                      table, argv, args.output)
     return 0
 
 

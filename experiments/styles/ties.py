@@ -28,7 +28,6 @@ from learning.planning import solve
 from learning.trust import TIE_TOL
 
 
-
 def tied_steps(mdp, weights, demo: np.ndarray) -> int:
     """Demonstrated steps (s, a) with max_{b != a} Q(s, b) >= Q(s, a) - TIE_TOL max |Q| under ``weights``
     (ties, or a worse demonstrated action)."""
@@ -55,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append([name, str(seed), str(len(demo)), str(tied_steps(dom.mdp, dom.weights, demo))])
     table = markdown_table(["style", "seed", "demonstrated steps", "tied under the true reward"], rows)
     diagnostic_report("experiments.styles.ties", "Demonstrated actions the style's own reward leaves tied (diagnostic)", __doc__,
-           table, argv, args.output)
+                      table, argv, args.output)
     return 0
 
 
