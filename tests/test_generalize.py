@@ -53,6 +53,47 @@ def test_relabelled_local_mdps_share_a_signature():
     assert signature(canonical_form(local)) == signature(canonical_form(relabelled))
 
 
+def _canonical_by_tuples(local: np.ndarray) -> np.ndarray:
+    """The colour refinement of canonical_form written out with the tuples themselves compared
+    (the first implementation): the reference the ranked-integer form must reproduce exactly."""
+    from learning.generalize.local_mdp import DECIMALS
+
+    q = np.round(local, DECIMALS)
+    A, n, _ = q.shape
+    colour = [0] + [1] * (n - 1)
+    n_colours = len(set(colour))
+    for _ in range(n):
+        keys = []
+        for j in range(n):
+            out = sorted((colour[k], tuple(q[:, j, k].tolist())) for k in range(n) if k != j)
+            inc = sorted((colour[k], tuple(q[:, k, j].tolist())) for k in range(n) if k != j)
+            keys.append((colour[j], tuple(q[:, j, j].tolist()), tuple(out), tuple(inc)))
+        ranks = {key: r for r, key in enumerate(sorted(set(keys)))}
+        colour = [ranks[key] for key in keys]
+        if len(ranks) == n_colours:
+            break
+        n_colours = len(ranks)
+    order = [0] + sorted(range(1, n), key=lambda j: (colour[j], j))
+    return q[:, order][:, :, order]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_canonical_form_is_the_tuple_refinement(seed):
+    # random local MDPs whose few probability levels repeat, so colours tie and refine over rounds
+    rng = np.random.default_rng(seed)
+    A, n = int(rng.integers(1, 5)), int(rng.integers(1, 14))
+    levels = np.array([0.0, 0.0, 0.0, 0.25, 0.5, 1.0 / 3.0])
+    local = rng.choice(levels, size=(A, n, n))
+    local /= np.maximum(local.sum(axis=2, keepdims=True), 1e-12)
+    assert np.array_equal(canonical_form(local), _canonical_by_tuples(local))
+    # and on the local MDPs of a gridworld with slip, every state at distance 1 and 2
+    mdp = gridworld(6, 4).mdp
+    for s in range(seed, mdp.n_states, 6):
+        for d in (1, 2):
+            local = local_transitions(mdp, local_states(mdp.successors, s, d))
+            assert np.array_equal(canonical_form(local), _canonical_by_tuples(local))
+
+
 def test_root_constraint_defeats_the_absorbing_leaf_trap():
     # States 0 -> 1 (absorbing leaf) for s'; states 2 <-> 3 (a two-cycle) for s.
     T = np.zeros((4, 2, 4))

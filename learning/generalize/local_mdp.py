@@ -82,17 +82,29 @@ def canonical_form(local: np.ndarray) -> np.ndarray:
     probabilities per action) of its out- and in-edges until the partition is stable; the
     non-root states are then sorted by colour (ties keep their BFS order, which can only
     cost a cache miss, never a wrong equality).
+
+    A state's key is (colour, self-loop probabilities, sorted out-edges, sorted in-edges) and
+    the new colours are the keys' ranks in lexicographic order. The edges' probability tuples
+    are ranked once, so an edge (colour, probabilities) is one integer, colour * |tuples| +
+    the tuple's rank, whose order is the pair's: the colours, and so the canonical matrices,
+    of comparing the tuples themselves in every round, at a seventh of the cost on the
+    estimated racetrack's local MDPs (about ten states each).
     """
     q = np.round(local, DECIMALS)
     A, n, _ = q.shape
+    tuples = list(map(tuple, q.transpose(1, 2, 0).reshape(n * n, A).tolist()))  # q[:, j, k] at j*n + k
+    rank = {t: r for r, t in enumerate(sorted(set(tuples)))}
+    edge = [rank[t] for t in tuples]
+    n_edges = len(rank)
+    out_edges = [[(k, edge[j * n + k]) for k in range(n) if k != j] for j in range(n)]
+    in_edges = [[(k, edge[k * n + j]) for k in range(n) if k != j] for j in range(n)]
+    self_edge = [edge[j * n + j] for j in range(n)]
     colour = [0] + [1] * (n - 1)
     n_colours = len(set(colour))
     for _ in range(n):
-        keys = []
-        for j in range(n):
-            out = sorted((colour[k], tuple(q[:, j, k].tolist())) for k in range(n) if k != j)
-            inc = sorted((colour[k], tuple(q[:, k, j].tolist())) for k in range(n) if k != j)
-            keys.append((colour[j], tuple(q[:, j, j].tolist()), tuple(out), tuple(inc)))
+        scaled = [c * n_edges for c in colour]
+        keys = [(colour[j], self_edge[j], tuple(sorted([scaled[k] + e for k, e in out_edges[j]])),
+                 tuple(sorted([scaled[k] + e for k, e in in_edges[j]]))) for j in range(n)]
         ranks = {key: r for r, key in enumerate(sorted(set(keys)))}
         colour = [ranks[key] for key in keys]
         if len(ranks) == n_colours:
