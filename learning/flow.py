@@ -6,6 +6,7 @@ the row order ``s*A + a`` of ``MDP.T`` and ``MDP.F``.
 
 from __future__ import annotations
 
+import weakref
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -50,8 +51,88 @@ def policy_transitions(mdp: "MDP", policy: np.ndarray) -> sp.csr_matrix:
 
 
 def bellman_matrix(mdp: "MDP", policy: np.ndarray) -> sp.csr_matrix:
-    """I - gamma P_pi (S, S) as CSR: policy evaluation solves it, Eq. 5 its transpose."""
+    """I - gamma P_pi (S, S) as CSR: policy evaluation solves it, Eq. 5 its transpose.
+
+    The non-zero pattern depends only on which actions have a positive probability, which
+    stays the same along the soft policies of one solve (all actions, or the demonstrated
+    action on the fixed states). The last few patterns with some state mixing several
+    actions are kept per model and later matrices with the same support are filled into them
+    (:class:`_Support`), with the sums of the sparse product in its order: the same matrix,
+    entry for entry, at a third of the cost.
+    """
+    pi = np.asarray(policy, dtype=float)
+    if pi.shape != (mdp.n_states, mdp.n_actions) or np.all(np.count_nonzero(pi, axis=1) <= 1):
+        return _bellman_product(mdp, pi)  # a deterministic policy: planning's own rows serve it
+    support = pi > 0
+    key = np.packbits(support).tobytes()
+    patterns = _PATTERNS.setdefault(mdp, {})
+    pattern = patterns.pop(key, None)
+    M = None if pattern is None else pattern.matrix(pi)
+    if M is None:
+        M = _bellman_product(mdp, pi)
+        pattern = pattern or _Support.of(mdp, M, support)
+    if pattern is not None:
+        patterns[key] = pattern  # most recently used last
+    while len(patterns) > _PATTERNS_PER_MODEL:
+        patterns.pop(next(iter(patterns)))
+    return M
+
+
+def _bellman_product(mdp: "MDP", policy: np.ndarray) -> sp.csr_matrix:
     return (sp.identity(mdp.n_states, format="csr") - mdp.gamma * policy_transitions(mdp, policy)).tocsr()
+
+
+class _Support:
+    """The pattern of I - gamma P_pi for the policies with one support (pi(s, a) > 0).
+
+    ``pattern`` is the first such matrix (its rows in the order the sparse product left them;
+    the matrix-vector products sum in that order, so it is kept, not sorted); each non-zero
+    T(s, a, s') of a supported action knows its entry (s, s'). P_pi's entries are then
+    sum_a pi(s, a) T(s, a, s') accumulated over a in increasing order from 0, as the product
+    does, and the matrix is 1 - gamma P on the diagonal and -gamma P off it, as the
+    subtraction gives.
+    """
+
+    def __init__(self, mdp: "MDP", pattern: sp.csr_matrix, support: np.ndarray):
+        S, T = mdp.n_states, mdp.T
+        self._gamma, self._S = mdp.gamma, S
+        self._indptr, self._indices = pattern.indptr.copy(), pattern.indices.copy()
+        keys = np.repeat(np.arange(S, dtype=np.int64), np.diff(pattern.indptr)) * S + pattern.indices
+        order = np.argsort(keys, kind="stable")
+        ordered = keys[order]
+        source = np.repeat(np.arange(T.shape[0], dtype=np.int64), np.diff(T.indptr))  # row s*A + a
+        used = support.reshape(-1)[source] & (T.data != 0)
+        wanted = source[used] // mdp.n_actions * S + T.indices[used]
+        found = np.minimum(np.searchsorted(ordered, wanted), keys.size - 1)
+        diagonal = np.arange(S, dtype=np.int64) * (S + 1)
+        on_diagonal = np.minimum(np.searchsorted(ordered, diagonal), keys.size - 1)
+        # an entry whose terms all underflowed is left out of the product's matrix: no pattern then
+        self.complete = not (np.any(ordered[found] != wanted) or np.any(ordered[on_diagonal] != diagonal))
+        self._entry, self._diagonal = order[found], order[on_diagonal]
+        self._source, self._values, self._size = source[used], T.data[used], keys.size
+        self._has_terms = np.bincount(self._entry, minlength=keys.size) > 0
+
+    @classmethod
+    def of(cls, mdp: "MDP", pattern: sp.csr_matrix, support: np.ndarray) -> "_Support | None":
+        made = cls(mdp, pattern, support)
+        return made if made.complete else None
+
+    def matrix(self, pi: np.ndarray) -> sp.csr_matrix | None:
+        """The matrix of ``pi`` (with this support), or None if one of its entries underflows to
+        0, which the product would leave out."""
+        # T's entries are ordered by (s, a): bincount adds each entry's terms in increasing a
+        P = np.bincount(self._entry, weights=pi.reshape(-1)[self._source] * self._values, minlength=self._size)
+        if np.any(P[self._has_terms] == 0):
+            return None
+        data = P * self._gamma
+        np.negative(data, out=data)
+        data[self._diagonal] += 1.0
+        return sp.csr_matrix((data, self._indices.copy(), self._indptr.copy()), shape=(self._S, self._S), copy=False)
+
+
+# model -> {support: pattern}, a soft solve's few supports (free and fixed states) per model
+_PATTERNS: "weakref.WeakKeyDictionary[MDP, dict[bytes, _Support]]" = weakref.WeakKeyDictionary()
+_PATTERNS_PER_MODEL = 4
 
 
 def state_action_occupancy(state_occupancy: np.ndarray, policy: np.ndarray) -> np.ndarray:

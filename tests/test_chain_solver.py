@@ -82,3 +82,45 @@ def test_unknown_linear_solver_is_refused(grid):
     domain, demos = grid
     with pytest.raises(ValueError, match="linear_solver"):
         maxent_irl(domain.mdp, demos, linear_solver="cg")
+
+
+def _same_csr(a, b) -> bool:
+    return (np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
+            and np.array_equal(a.data, b.data))
+
+
+def test_soft_policy_matrices_filled_into_a_kept_pattern_are_the_product_entry_for_entry(grid):
+    from learning import flow
+
+    mdp = grid[0].mdp
+    rng = np.random.default_rng(3)
+    fixed = rng.random(mdp.n_states) < 0.2
+    onehot = np.eye(mdp.n_actions)[rng.integers(0, mdp.n_actions, int(fixed.sum()))]
+    for power in (1, 1, 8, 8):  # the first builds the pattern, the others fill it
+        pi = rng.random((mdp.n_states, mdp.n_actions)) ** power
+        pi /= pi.sum(axis=1, keepdims=True)
+        pi[fixed] = onehot
+        assert _same_csr(flow.bellman_matrix(mdp, pi), flow._bellman_product(mdp, pi))
+    patterns = flow._PATTERNS[mdp]
+    pattern = patterns[np.packbits(pi > 0).tobytes()]
+    assert pattern.matrix(pi) is not None  # the filled path was the one taken
+
+
+def test_an_entry_that_underflows_falls_back_to_the_product():
+    from learning import MDP, flow
+
+    # two actions: 0 moves on w.p. 0.25, 1 stays; pi(s, 0) = 5e-324 makes 0.25 pi underflow to 0
+    S = 3
+    T = np.zeros((S, 2, S))
+    for s in range(S):
+        T[s, 0, (s + 1) % S], T[s, 0, s] = 0.25, 0.75
+        T[s, 1, s] = 1.0
+    mdp = MDP(T, np.eye(S), np.full(S, 1 / S), 0.9)
+    normal = np.full((S, 2), 0.5)
+    tiny = np.column_stack([np.full(S, 5e-324), np.ones(S)])
+    flow.bellman_matrix(mdp, normal)  # keeps the pattern of this support
+    kept = flow._PATTERNS[mdp][np.packbits(tiny > 0).tobytes()]
+    assert kept.matrix(tiny) is None
+    M = flow.bellman_matrix(mdp, tiny)
+    assert _same_csr(M, flow._bellman_product(mdp, tiny))
+    assert M.nnz == S  # only the self-loops: the moves' entries underflowed out
