@@ -54,25 +54,19 @@ def test_relabelled_local_mdps_share_a_signature():
 
 
 def _canonical_by_tuples(local: np.ndarray) -> np.ndarray:
-    """The colour refinement of canonical_form written out with the tuples themselves compared
-    (the first implementation): the reference the ranked-integer form must reproduce exactly."""
-    from learning.generalize.local_mdp import DECIMALS
+    """canonical_form's refinement with the keys' tuples themselves compared (the first
+    implementation): the reference the ranked-integer keys must reproduce exactly."""
+    from learning.generalize.local_mdp import DECIMALS, refine_colours
 
     q = np.round(local, DECIMALS)
-    A, n, _ = q.shape
-    colour = [0] + [1] * (n - 1)
-    n_colours = len(set(colour))
-    for _ in range(n):
-        keys = []
-        for j in range(n):
-            out = sorted((colour[k], tuple(q[:, j, k].tolist())) for k in range(n) if k != j)
-            inc = sorted((colour[k], tuple(q[:, k, j].tolist())) for k in range(n) if k != j)
-            keys.append((colour[j], tuple(q[:, j, j].tolist()), tuple(out), tuple(inc)))
-        ranks = {key: r for r, key in enumerate(sorted(set(keys)))}
-        colour = [ranks[key] for key in keys]
-        if len(ranks) == n_colours:
-            break
-        n_colours = len(ranks)
+    n = q.shape[1]
+
+    def keys(colour):
+        out = [tuple(sorted((colour[k], tuple(q[:, j, k].tolist())) for k in range(n) if k != j)) for j in range(n)]
+        inc = [tuple(sorted((colour[k], tuple(q[:, k, j].tolist())) for k in range(n) if k != j)) for j in range(n)]
+        return [(colour[j], tuple(q[:, j, j].tolist()), out[j], inc[j]) for j in range(n)]
+
+    colour = refine_colours(n, keys)
     order = [0] + sorted(range(1, n), key=lambda j: (colour[j], j))
     return q[:, order][:, :, order]
 

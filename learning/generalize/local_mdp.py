@@ -99,21 +99,33 @@ def canonical_form(local: np.ndarray) -> np.ndarray:
     out_edges = [[(k, edge[j * n + k]) for k in range(n) if k != j] for j in range(n)]
     in_edges = [[(k, edge[k * n + j]) for k in range(n) if k != j] for j in range(n)]
     self_edge = [edge[j * n + j] for j in range(n)]
-    colour = [0] + [1] * (n - 1)
-    n_colours = len(set(colour))
-    for _ in range(n):
+
+    def keys(colour: list) -> list:
         scaled = [c * n_edges for c in colour]
-        keys = [(colour[j], self_edge[j], tuple(sorted([scaled[k] + e for k, e in out_edges[j]])),
+        return [(colour[j], self_edge[j], tuple(sorted([scaled[k] + e for k, e in out_edges[j]])),
                  tuple(sorted([scaled[k] + e for k, e in in_edges[j]]))) for j in range(n)]
-        ranks = {key: r for r, key in enumerate(sorted(set(keys)))}
-        colour = [ranks[key] for key in keys]
-        if len(ranks) == n_colours:
-            break
-        n_colours = len(ranks)
+
+    colour = refine_colours(n, keys)
     # The root's key is the only one with colour 0 in the first round, so it stays unique;
     # keep it first explicitly anyway.
     order = [0] + sorted(range(1, n), key=lambda j: (colour[j], j))
     return q[:, order][:, :, order]
+
+
+def refine_colours(n: int, keys) -> list:
+    """Colour refinement of n states from the root's colour 0 and 1 for the rest: ``keys(colour)``
+    gives each state's key, and the new colours are the keys' ranks in sorted order, until a
+    round splits no colour."""
+    colour = [0] + [1] * (n - 1)
+    n_colours = len(set(colour))
+    for _ in range(n):
+        found = keys(colour)
+        ranks = {key: r for r, key in enumerate(sorted(set(found)))}
+        colour = [ranks[key] for key in found]
+        if len(ranks) == n_colours:
+            break
+        n_colours = len(ranks)
+    return colour
 
 
 def signature(canonical: np.ndarray) -> bytes:
