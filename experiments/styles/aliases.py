@@ -1,0 +1,163 @@
+"""Are the tied demonstrated actions aliases, and does Eq. 9's margin on them cost the fit? A diagnostic.
+
+``python -m experiments.styles.aliases [--styles ...] [--seeds N] [--jobs J] [--output FILE]``: for
+the one 20-step demonstration per seed of :mod:`experiments.styles.basins` (discrete racetrack-1,
+rich basis), two things.
+
+* Of the (demonstrated step, other action) pairs the style's true reward leaves tied
+  (:func:`experiments.styles.ties.tied_steps`' test, per action), how many are *aliases*: the
+  other action has exactly the demonstrated action's transition row T(s, a, .) and feature row
+  F(s, a, .), so no reward of the basis can tell the two apart (a car at its top speed that
+  accelerates, one pressed against a wall that steers into it).
+* Bootstrapped MMP's Eq. 17 fit (:func:`learning.margin.fit`, the default start) with Eq. 9's
+  margin as the learner has it, and the same fit with the margin not charged on aliases
+  (l(s, b) = 1 - the expert's probability of b's alias class): Eq. 9 charges an alias of the
+  demonstrated action as a deviation that no reward can remove. The second is an ablation,
+  not an option of the learners.
+
+The true reward only scores and counts here (ratio to the demonstrator, ties); the alias rule
+uses T and F alone. Nothing here chooses a default or an option.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from dataclasses import replace
+
+import numpy as np
+
+import learning
+import models
+from experiments.output import diagnostic_report, markdown_table
+from experiments.styles.basins import _problem, one_demonstration
+from experiments.styles.demonstrator import style_domain, style_plan
+from learning import margin
+from learning.domains.racetrack import racetrack
+from learning.domains.racetrack_styles import load_style, style_names
+from learning.mdp import MDP, empirical_policy
+from learning.planning import solve
+from learning.trust import TIE_TOL
+
+
+def alias_classes(mdp: MDP) -> np.ndarray:
+    """(S, A): for each (s, a) the smallest action b whose T(s, b, .) and F(s, b, .) equal a's exactly."""
+    S, A = mdp.n_states, mdp.n_actions
+    rep = np.tile(np.arange(A), (S, 1))
+    rows = np.arange(S) * A
+    for a in range(1, A):
+        for b in range(a):
+            same = rep[:, a] == a  # not yet given to a smaller action
+            for M in (mdp.T, mdp.F):
+                same &= np.asarray(abs(M[rows + a] - M[rows + b]).sum(axis=1)).ravel() == 0
+            rep[same, a] = rep[same, b]
+    return rep
+
+
+def alias_free_margin(mdp: MDP, trajs, rep: np.ndarray) -> np.ndarray:
+    """Eq. 9's l (S*A,) with an action charged 1 - pi_E(its alias class) on the demonstrated states."""
+    expert, visited = empirical_policy(mdp, trajs)
+    S, A = mdp.n_states, mdp.n_actions
+    mass = np.zeros((S, A))
+    for a in range(A):
+        np.add.at(mass, (np.arange(S), rep[:, a]), expert[:, a])
+    l = np.zeros((S, A))
+    l[visited] = 1.0 - np.take_along_axis(mass[visited], rep[visited], axis=1)
+    return l.reshape(-1)
+
+
+def tied_pairs(mdp: MDP, weights: np.ndarray, demo: np.ndarray, rep: np.ndarray) -> tuple[int, int]:
+    """(tied (step, other action) pairs under ``weights``, how many of them are aliases)."""
+    Q = solve(mdp, weights).Q.reshape(mdp.n_states, mdp.n_actions)
+    tol = TIE_TOL * float(np.abs(Q).max())
+    tied = aliased = 0
+    for s, a in demo:
+        for b in range(mdp.n_actions):
+            if b != a and Q[s, b] >= Q[s, a] - tol:
+                tied += 1
+                aliased += int(rep[s, b] == rep[s, a])
+    return tied, aliased
+
+
+def _fit_row(prob: margin.MarginProblem, mdp: MDP, weights: np.ndarray, best: float) -> list[str]:
+    c0 = time.process_time()
+    fit = margin.fit(prob)
+    chosen = next(p for p in fit.path if p["rho"] == fit.rho)
+    ratio = learning.policy_value(mdp, solve(mdp, fit.w).policy, weights) / best
+    return [f"{chosen['agreement']:.2f}", f"{ratio:.3f}", f"{time.process_time() - c0:.0f}"]
+
+
+def _style_rows(name: str, seeds: int) -> list[list]:
+    warnings.simplefilter("ignore", learning.TrustWarning)
+    dom = style_domain(racetrack(models.load_track("racetrack-1")), load_style(name))
+    plan, mdp = style_plan(dom), dom.mdp
+    best = learning.policy_value(mdp, plan, dom.weights)
+    rep = alias_classes(mdp)
+    rows = []
+    for seed in range(seeds):
+        trajs = mdp.check_demonstrations(one_demonstration(mdp, plan, seed))
+        tied, aliased = tied_pairs(mdp, dom.weights, trajs[0], rep)
+        prob = _problem(mdp, trajs)
+        as_learned = _fit_row(prob, mdp, dom.weights, best)
+        without = _fit_row(replace(prob, l=alias_free_margin(mdp, trajs, rep)), mdp, dom.weights, best)
+        rows.append([name, str(seed), str(tied), str(aliased), *as_learned, *without])
+        print(" | ".join(rows[-1]), flush=True)
+    return rows
+
+
+def _alias_shares() -> str:
+    """The share of states with an aliased action pair, in the rich-basis model of each track and
+    in the paper's three-feature one (F enters the rule: a feature can tell two moves apart)."""
+    from learning.domains.racetrack_styles import load_style as style
+
+    parts = []
+    for track in ("racetrack-1", "racetrack-2"):
+        base = racetrack(models.load_track(track))
+        for label, mdp in (("rich basis", style_domain(base, style(style_names()[0])).mdp), ("paper's features", base.mdp)):
+            shared = np.any(alias_classes(mdp) != np.arange(mdp.n_actions), axis=1)
+            parts.append(f"{track} ({label}) {shared.mean():.0%}")
+    return "States with an aliased action pair: " + ", ".join(parts) + "."
+
+
+def _summary(rows: list[list]) -> str:
+    tied, aliased = (sum(int(r[i]) for r in rows) for i in (2, 3))
+    before, after = (np.array([float(r[i]) for r in rows]) for i in (5, 8))
+    agree_before, agree_after = (np.array([float(r[i]) for r in rows]) for i in (4, 7))
+    changed = (agree_after != agree_before) | (after != before)
+    return (f"{aliased} of the {tied} tied (step, action) pairs are aliases. Without the margin on aliases the "
+            f"fit changed in {int(changed.sum())} of {len(rows)} runs; its agreement with the demonstrated actions "
+            f"(which uses no true reward) rose in {int((agree_after > agree_before).sum())} and fell in "
+            f"{int((agree_after < agree_before).sum())}; the ratio to the demonstrator rose in "
+            f"{int((after > before).sum())} and fell in {int((after < before).sum())}, mean "
+            f"{before.mean():.3f} -> {after.mean():.3f} over the {len(rows)} runs.")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m experiments.styles.aliases", description=__doc__.splitlines()[0])
+    ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
+    ap.add_argument("--seeds", type=int, default=3, help="demonstration seeds 0..N-1 (default 3)")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes, one style each (default 1)")
+    ap.add_argument("--output", default=None, help="write the table to this markdown file")
+    args = ap.parse_args(argv)
+    styles = args.styles or style_names()
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(args.jobs, len(styles))) as pool:
+            per_style = list(pool.map(_style_rows, styles, [args.seeds] * len(styles)))
+    else:
+        per_style = [_style_rows(name, args.seeds) for name in styles]
+    rows = [r for rs in per_style for r in rs]
+    shares = _alias_shares()
+    table = markdown_table(["style", "seed", "tied (step, action) pairs", "of them aliases",
+                            "agreement, Eq. 9", "ratio, Eq. 9", "CPU s", "agreement, aliases free",
+                            "ratio, aliases free", "CPU s"], rows)
+    diagnostic_report("experiments.styles.aliases", "Tied demonstrated actions that are aliases (diagnostic)",
+                      __doc__, table + "\n\n" + _summary(rows) + " " + shares, argv, args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
