@@ -88,7 +88,7 @@ def run(quick: bool = False) -> str:
 
 # Profiles of the learn stage in this process (cProfile and process_time on the race's
 # learning inputs: the demonstration-aware racetrack-1 model, 5900 states, one demonstration
-# of 23 steps), 2026-12-16, load average 4-6 on 2 cores.
+# of 23 steps), 2026-12-16 (Xeon, load average 4-6 on 2 cores) and 2026-12-21 (AMD EPYC VM).
 WHERE_THE_TIME_GOES = [
     "Where the time goes, for the methods that were over the target (one profiled run each, same "
     "inputs, CPU seconds):",
@@ -103,8 +103,22 @@ WHERE_THE_TIME_GOES = [
     "a stale factor saves fewer iterations than that (34 s in all). Same optimum: the L-BFGS path is the "
     "same (20 iterations, 29 evaluations), final objective -0.0570982262789 both ways, |w| difference "
     "5e-10 (MaxEnt IRL: 1e-11); on 16x16 to 48x48 gridworlds (64 regions) the LU stays the default.",
+    "  2026-12-21 (this VM, about half the Xeon's speed here): 11.0 s, over the target; 9.2 s now. The 297 "
+    "soft policies' matrices I - gamma P_pi took 2.0 s of a 13.1 s profile to build by the sparse product; "
+    "their non-zero pattern depends only on which actions have a positive probability (all of them, or the "
+    "demonstrated one on the fixed states), so `learning.flow.bellman_matrix` keeps it per model and fills "
+    "the next matrix in (the product's sums in its order, its column order kept: the same matrix entry for "
+    "entry; 1.3-1.5 ms against 4.4 ms). The weights and policies of both MaxEnt IRLs are the same bits on "
+    "the race's inputs and on a 16x16 gridworld. What remains is BiCGSTAB: 46,000 products of 0.13 ms.",
     "- MaxEnt IRL (0.9 s; 9.2 s with the LU): 11 L-BFGS iterations, 48 soft-policy evaluations, 61 "
     "BiCGSTAB solves.",
+    "- soft local homomorphism and lpal+soft local homomorphism (2026-12-21, this VM: 10.9 / 11.9 s, over "
+    "the target; about 6.5 s now): 85 % of a 29.4 s profile was the canonical form of the 5,568 distinct "
+    "local MDPs (about ten states each), a colour refinement that compared tuples of probabilities in "
+    "Python, two per pair of states in every round. `canonical_form` now ranks the edges' probability "
+    "tuples once and refines on integers whose order is the tuples' (colour * |tuples| + rank): the same "
+    "colours and canonical matrices (tested against the tuple comparison on every state of the estimated "
+    "and the analytic racetrack-1 at distance 1, and of a gridworld at 1 and 2), 3x faster.",
     "- regression and lpal+regression (LP 7.0 s; 19 s before): one Clarabel interior-point solve of the "
     "section 7.2 LP. Now on its reachable states only (4669 of 5900 states, 23,253 of 29,408 columns: "
     "elsewhere every flow is 0), through its dual (one variable per reachable state and per state, the "
@@ -114,4 +128,9 @@ WHERE_THE_TIME_GOES = [
     "(t >= |misfit|) 10.8 s. lpal+regression adds the Eq. 5 counts (0.4 s) and LPAL (0.8 s). The "
     "optimum is not unique and the returned interior point moved within the optimal face (racetrack-1: "
     "policy rows up to 0.025 apart, occupancy L1 difference 0.0013 of 100).",
+    "  2026-12-21, this VM: 13.7-14.1 s, over the target. The same 29 interior-point iterations, each a "
+    "factorisation of the 45,600-row KKT system (10,567 variables, 35,058 constraints) in about 0.5 s; "
+    "nothing else in the learn takes measurable time. Left as it is: another solver, ordering or tolerance "
+    "returns another point of the optimal face, which would move the regression column of Tables 1 "
+    "and 3.",
 ]
