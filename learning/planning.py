@@ -451,6 +451,19 @@ def _backup(mdp: MDP, R: np.ndarray, V: np.ndarray) -> np.ndarray:
     return Q
 
 
+def _max_over_actions(Q: np.ndarray) -> np.ndarray:
+    """max_a Q[:, a, :] of a (S, A, k) array: ``Q.max(axis=1)``, the same numbers (a maximum is
+    exact; of +0 and -0 either may come out, which no comparison and no sum can tell). For few rewards as A - 1 elementwise maxima of (S, k) slices: numpy reduces the short
+    middle axis slowly (1.9 ms against 0.4 ms on racetrack-1 with 3 rewards, where the warm sweeps
+    of bootstrapped LPAL's bounds were half of its learn); from 16 rewards the reduction is as fast."""
+    if Q.shape[2] >= 16:
+        return Q.max(axis=1)
+    out = Q[:, 0, :].copy()
+    for a in range(1, Q.shape[1]):
+        np.maximum(out, Q[:, a, :], out=out)
+    return out
+
+
 def solve_many(
     mdp: MDP, rewards: np.ndarray, *, fixed=None, warm_sweeps: int = 150, max_iter: int = 10_000,
     per_block: bool = False,
@@ -479,7 +492,7 @@ def solve_many(
     Vw = np.zeros((S, k))
     for _ in range(warm_sweeps):
         Qw = _backup(mdp, R, Vw).reshape(S, A, k)
-        Vw = Qw.max(axis=1)
+        Vw = _max_over_actions(Qw)
         if f_states.size:
             Vw[f_states] = np.einsum("na,nak->nk", f_rows, Qw[f_states])
     Qw = _backup(mdp, R, Vw).reshape(S, A, k)

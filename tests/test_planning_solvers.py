@@ -1,6 +1,7 @@
 """The linear solvers behind policy iteration: the direct BiCGSTAB."""
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -153,3 +154,18 @@ def test_take_rows_is_scipys_row_indexing():
         assert got.shape == ref.shape and got.dtype == ref.dtype
         assert np.array_equal(got.indptr, ref.indptr) and np.array_equal(got.indices, ref.indices)
         assert np.array_equal(got.data, ref.data)
+
+
+@pytest.mark.parametrize("k", [1, 3, 15, 16, 40])
+def test_max_over_actions_is_numpys_maximum(k):
+    from learning.planning import _max_over_actions
+
+    rng = np.random.default_rng(k)
+    Q = rng.standard_normal((300, 5, k))
+    Q[rng.random(Q.shape) < 0.2] = 0.0  # ties
+    Q[rng.random(Q.shape) < 0.1] = -0.0
+    Q[rng.random(Q.shape) < 0.05] = -np.inf
+    got, want = _max_over_actions(Q), Q.max(axis=1)
+    assert np.array_equal(got, want)  # equal values; a zero maximum may carry either sign
+    nonzero = want != 0
+    assert np.array_equal(np.signbit(got[nonzero]), np.signbit(want[nonzero]))
