@@ -1,6 +1,6 @@
 """Are the tied demonstrated actions aliases, and does Eq. 9's margin on them cost the fit? A diagnostic.
 
-``python -m experiments.styles.aliases [--styles ...] [--seeds N] [--jobs J] [--output FILE]``: for
+``python -m experiments.styles.aliases [--styles ...] [--seeds N] [--jobs J] [--race] [--output FILE]``: for
 the one 20-step demonstration per seed of :mod:`experiments.styles.basins` (discrete racetrack-1,
 rich basis), two things.
 
@@ -121,6 +121,20 @@ def _alias_shares() -> str:
     return "States with an aliased action pair: " + ", ".join(parts) + "."
 
 
+def _race_aliases() -> str:
+    """How many steps of the race's demonstration (MuJoCo, its estimated model) have an alias."""
+    from experiments.mmp_identity_check import _race_inputs
+
+    mdp, demos = _race_inputs()
+    rep = alias_classes(mdp)
+    demo = np.asarray(demos[0])
+    aliased = sum(int(np.count_nonzero(rep[s] == rep[s, a]) > 1) for s, a in demo)
+    shared = np.any(rep != np.arange(mdp.n_actions), axis=1)
+    return (f"In the MuJoCo-estimated model of `apprentice race` (racetrack-1, paper's features) {shared.mean():.0%} "
+            f"of the states have an aliased pair; its demonstration has {aliased} step(s) of {len(demo)} whose "
+            "demonstrated action has an alias.")
+
+
 def _summary(rows: list[list]) -> str:
     tied, aliased = (sum(int(r[i]) for r in rows) for i in (2, 3))
     before, after = (np.array([float(r[i]) for r in rows]) for i in (5, 8))
@@ -139,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
     ap.add_argument("--seeds", type=int, default=3, help="demonstration seeds 0..N-1 (default 3)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes, one style each (default 1)")
+    ap.add_argument("--race", action="store_true",
+                    help="also count aliases on the demonstration of `apprentice race` (its MuJoCo-estimated "
+                         "model, from the model cache)")
     ap.add_argument("--output", default=None, help="write the table to this markdown file")
     args = ap.parse_args(argv)
     styles = args.styles or style_names()
@@ -150,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         per_style = [_style_rows(name, args.seeds) for name in styles]
     rows = [r for rs in per_style for r in rs]
-    shares = _alias_shares()
+    shares = _alias_shares() + (" " + _race_aliases() if args.race else "")
     table = markdown_table(["style", "seed", "tied (step, action) pairs", "of them aliases",
                             "agreement, Eq. 9", "ratio, Eq. 9", "CPU s", "agreement, aliases free",
                             "ratio, aliases free", "CPU s"], rows)
