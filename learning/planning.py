@@ -453,9 +453,12 @@ def _backup(mdp: MDP, R: np.ndarray, V: np.ndarray) -> np.ndarray:
 
 def _max_over_actions(Q: np.ndarray) -> np.ndarray:
     """max_a Q[:, a, :] of a (S, A, k) array: ``Q.max(axis=1)``, the same numbers (a maximum is
-    exact; of +0 and -0 either may come out, which no comparison and no sum can tell). For few rewards as A - 1 elementwise maxima of (S, k) slices: numpy reduces the short
-    middle axis slowly (1.9 ms against 0.4 ms on racetrack-1 with 3 rewards, where the warm sweeps
-    of bootstrapped LPAL's bounds were half of its learn); from 16 rewards the reduction is as fast."""
+    exact; of +0 and -0 either may come out, which no comparison and no sum can tell).
+
+    For few rewards it takes A - 1 elementwise maxima of (S, k) slices: numpy reduces the short
+    middle axis slowly (1.9 ms against 0.4 ms on racetrack-1 with 3 rewards, where the warm
+    sweeps of bootstrapped LPAL's bounds were half of its learn); from 16 on the reduction is as
+    fast."""
     if Q.shape[2] >= 16:
         return Q.max(axis=1)
     out = Q[:, 0, :].copy()

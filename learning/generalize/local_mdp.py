@@ -87,7 +87,7 @@ def canonical_form(local: np.ndarray) -> np.ndarray:
     the new colours are the keys' ranks in lexicographic order. The edges' probability tuples
     are ranked once, so an edge (colour, probabilities) is one integer, colour * |tuples| +
     the tuple's rank, whose order is the pair's: the colours, and so the canonical matrices,
-    of comparing the tuples themselves in every round, at a seventh of the cost on the
+    of comparing the tuples themselves in every round, at a third of the cost on the
     estimated racetrack's local MDPs (about ten states each).
     """
     q = np.round(local, DECIMALS)
