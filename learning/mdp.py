@@ -101,6 +101,22 @@ class MDP:
         return _read_only(B)
 
     @cached_property
+    def action_aliases(self) -> np.ndarray:
+        """(S, A) int: for each (s, a) the smallest action b whose transition row T(s, b, .) and
+        feature row F(s, b, .) equal a's exactly: actions no reward of the basis can tell apart
+        (a move into a wall, an acceleration at the top speed). a itself when it has none."""
+        S, A = self.n_states, self.n_actions
+        rep = np.tile(np.arange(A), (S, 1))
+        rows = np.arange(S) * A
+        for a in range(1, A):
+            for b in range(a):
+                same = rep[:, a] == a  # not yet given to a smaller action
+                for M in (self.T, self.F):
+                    same &= np.asarray(abs(M[rows + a] - M[rows + b]).sum(axis=1)).ravel() == 0
+                rep[same, a] = rep[same, b]
+        return _read_only(rep)
+
+    @cached_property
     def successors(self) -> sp.csr_matrix:
         """Boolean-pattern (S, S) matrix: s' is reachable from s in one step by some action."""
         succ = (self.action_sum @ self.T).tocsr()

@@ -31,15 +31,25 @@ OPTIMIZERS = ("dca", "subgradient")
 SCHEDULES = ("polyak", "sqrt", "harmonic", "constant")
 
 
-def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0) -> np.ndarray:
+def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0, aliases: bool = False) -> np.ndarray:
     """l(s, a) = 1 - pi_E(s, a) on the demonstrated states (Eq. 9), ``unvisited`` elsewhere.
 
     Outside S^E the expert's action is unknown, so by default no action there earns a
     margin (l = 0): the loss only asks the expert's *demonstrated* choices to win by a margin.
+    ``aliases=True``: l(s, a) = 1 - pi_E(s, alias class of a) (:attr:`MDP.action_aliases`), so an
+    action with exactly a demonstrated action's transitions and features, which no reward of the
+    basis can tell from it, is not charged as a deviation (Eq. 9 as written charges it).
     """
     expert, visited = empirical_policy(mdp, demos)
     l = np.full((mdp.n_states, mdp.n_actions), float(unvisited))
-    l[visited] = 1.0 - expert[visited]
+    if aliases:
+        rep = mdp.action_aliases[visited]
+        mass = np.zeros((visited.size, mdp.n_actions))
+        for a in range(mdp.n_actions):
+            np.add.at(mass, (np.arange(visited.size), rep[:, a]), expert[visited, a])
+        l[visited] = 1.0 - np.take_along_axis(mass, rep, axis=1)
+    else:
+        l[visited] = 1.0 - expert[visited]
     return l
 
 
@@ -118,29 +128,31 @@ def _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost) -> t
 
 
 def _learn(
-    mdp: MDP, demos, expert_term_factory, *, q, lam, step, schedule, iterations, normalize, tol, w0, unvisited_cost, name
+    mdp: MDP, demos, expert_term_factory, *, q, lam, step, schedule, iterations, normalize, tol, w0, unvisited_cost, name,
+    aliases: bool = False,
 ) -> LearnerResult:
     t0 = time.perf_counter()
     q, lam, step, iterations, tol, unvisited_cost = _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost)
-    l = deviation_cost(mdp, demos, unvisited=unvisited_cost)
+    l = deviation_cost(mdp, demos, unvisited=unvisited_cost, aliases=aliases)
     expert_term = expert_term_factory()
     w, history, its, info = _subgradient_descent(
         mdp, l, expert_term, q=q, lam=lam, step=step, schedule=schedule, iterations=iterations,
         normalize=normalize, tol=tol, w0=w0,
     )
     greedy = solve(mdp, w)
-    info.update(method=name, optimizer="subgradient", q=q, lam=lam, step=step, schedule=schedule)
+    info.update(method=name, optimizer="subgradient", q=q, lam=lam, step=step, schedule=schedule, aliases=aliases)
     # the subgradient method has no convergence test beyond a vanishing hinge
     converged = bool(history) and history[-1] <= tol and lam == 0.0
     return _finish(mdp, demos, name, greedy, w, its, history, t0, info, converged, min(history))
 
 
 def margin_problem(mdp: MDP, trajs, *, expert_set: str, unvisited_cost: float = 0.0, fixed=None,
-                   v_hat=None) -> margin.MarginProblem:
-    """Eq. 8 / 17's data for :func:`learning.margin.fit`: the margin of Eq. 9, the feature scale,
-    the expert's counts ``v_hat`` (Eq. 13, occupancy-scaled) in per-step normalised units."""
+                   v_hat=None, aliases: bool = False) -> margin.MarginProblem:
+    """Eq. 8 / 17's data for :func:`learning.margin.fit`: the margin of Eq. 9 (``aliases``: see
+    :func:`deviation_cost`), the feature scale, the expert's counts ``v_hat`` (Eq. 13,
+    occupancy-scaled) in per-step normalised units."""
     scale = margin.feature_scale(mdp)
-    l = deviation_cost(mdp, trajs, unvisited=unvisited_cost).reshape(-1)
+    l = deviation_cost(mdp, trajs, unvisited=unvisited_cost, aliases=aliases).reshape(-1)
     return margin.MarginProblem(mdp=mdp, demos=trajs, l=l, expert_set=expert_set, scale=scale, fixed=fixed,
                                 v_hat=None if v_hat is None else v_hat * (1.0 - mdp.gamma) / scale)
 
@@ -155,12 +167,13 @@ def bootstrapped_inputs(mdp: MDP, trajs) -> tuple:
 
 
 def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost: float, name: str,
-               fixed=None, v_hat=None) -> LearnerResult:
+               fixed=None, v_hat=None, aliases: bool = False) -> LearnerResult:
     t0 = time.perf_counter()
-    prob = margin_problem(mdp, demos, expert_set=expert_set, unvisited_cost=unvisited_cost, fixed=fixed, v_hat=v_hat)
+    prob = margin_problem(mdp, demos, expert_set=expert_set, unvisited_cost=unvisited_cost, fixed=fixed, v_hat=v_hat,
+                          aliases=aliases)
     fit = margin.fit(prob, rho=rho)
     greedy = solve(mdp, fit.w)
-    info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho,
+    info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho, "aliases": aliases,
             "path": fit.path, "plans": fit.plans + 1, "best_loss": fit.path[-1]["objective"]}
     chosen = next(p for p in fit.path if p["rho"] == fit.rho)
     return _finish(mdp, demos, name, greedy, fit.w, len(fit.history), fit.history, t0, info, fit.converged,
@@ -179,7 +192,7 @@ def _finish(mdp: MDP, demos, name, greedy, w, its, history, t0, info, converged,
 def mmp(
     mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0,
     step: float = 10.0, schedule: str = "sqrt", iterations: int = 50, normalize: bool = True, tol: float = 1e-9,
-    w0=None, unvisited_cost: float = 0.0, expert_scale="occupancy",
+    w0=None, unvisited_cost: float = 0.0, expert_scale="occupancy", aliases: bool = False,
 ) -> LearnerResult:
     """Monte Carlo MMP (Eqs. 8-10): the expert's counts are the Eq. 13 estimate v_hat.
 
@@ -193,7 +206,9 @@ def mmp(
     with ``schedule`` 'sqrt' (step/sqrt(t)), 'harmonic' (step/t), 'constant', or 'polyak'
     (length step * loss / |g|); ``normalize`` divides the subgradient by its norm;
     ``iterations`` caps the loop; ``w0`` starts it. ``unvisited_cost`` is the deviation cost
-    l on states the expert never visited (0 by default, see ``deviation_cost``). Returns the
+    l on states the expert never visited (0 by default, see ``deviation_cost``); ``aliases=True``
+    does not charge an action its demonstrated action's alias (same transitions and features,
+    see ``deviation_cost``; off by default, Eq. 9 as written). Returns the
     optimal policy for the weights found and a :class:`learning.trust.Trust` in ``.trust``
     (a :class:`learning.TrustWarning` when the policy disagrees with the demonstrations).
     """
@@ -207,7 +222,7 @@ def mmp(
 
         v_hat, _ = expert_counts_from_demonstrations(mdp, trajs, expert_scale)
         return _learn_dca(mdp, trajs, expert_set="monte-carlo", rho=rho, unvisited_cost=unvisited_cost,
-                          name="monte_carlo_mmp", v_hat=v_hat)
+                          name="monte_carlo_mmp", v_hat=v_hat, aliases=aliases)
 
     def factory():
         def expert_term(w, state):
@@ -215,13 +230,14 @@ def mmp(
         return expert_term
 
     return _learn(mdp, trajs, factory, q=q, lam=lam, step=step, schedule=schedule, iterations=iterations,
-                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="monte_carlo_mmp")
+                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="monte_carlo_mmp",
+                  aliases=aliases)
 
 
 def bootstrapped_mmp(
     mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
     iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float = 0.0,
-    initial=None,
+    initial=None, aliases: bool = False,
 ) -> LearnerResult:
     """Analytically bootstrapped MMP (Eq. 17).
 
@@ -235,7 +251,7 @@ def bootstrapped_mmp(
     exact policy iteration with the demonstrated states fixed), options as for ``mmp``.
     ``initial``: the start distribution both values of Eq. 17 are taken from (None: the
     model's alpha; "demonstrations": the demonstrations' first states, see
-    :func:`learning.mdp.with_initial`).
+    :func:`learning.mdp.with_initial`). ``aliases``: as for ``mmp`` (off by default).
     """
     mdp = with_initial(mdp, demos, initial)
     trajs = mdp.check_demonstrations(demos)
@@ -243,7 +259,7 @@ def bootstrapped_mmp(
     if optimizer == "dca":
         fixed, v_hat = bootstrapped_inputs(mdp, trajs)
         return _learn_dca(mdp, trajs, expert_set="hard", rho=rho, unvisited_cost=unvisited_cost,
-                          name="bootstrapped_mmp", fixed=fixed, v_hat=v_hat)
+                          name="bootstrapped_mmp", fixed=fixed, v_hat=v_hat, aliases=aliases)
     fixed = expert_fixed(mdp, trajs)
 
     def factory():
@@ -256,7 +272,8 @@ def bootstrapped_mmp(
         return expert_term
 
     return _learn(mdp, trajs, factory, q=q, lam=lam, step=step, schedule=schedule, iterations=iterations,
-                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="bootstrapped_mmp")
+                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="bootstrapped_mmp",
+                  aliases=aliases)
 
 
 def _check_optimizer(mdp: MDP, optimizer: str, rho, q, lam, step, schedule, iterations, tol, unvisited_cost,

@@ -10,10 +10,10 @@ rich basis), two things.
   F(s, a, .), so no reward of the basis can tell the two apart (a car at its top speed that
   accelerates, one pressed against a wall that steers into it).
 * Bootstrapped MMP's Eq. 17 fit (:func:`learning.margin.fit`, the default start) with Eq. 9's
-  margin as the learner has it, and the same fit with the margin not charged on aliases
-  (l(s, b) = 1 - the expert's probability of b's alias class): Eq. 9 charges an alias of the
-  demonstrated action as a deviation that no reward can remove. The second is an ablation,
-  not an option of the learners.
+  margin as the learner has it by default, and the same fit with the margin not charged on
+  aliases (``learning.bootstrapped_mmp(..., aliases=True)``: l(s, b) = 1 - the expert's
+  probability of b's alias class, :attr:`learning.MDP.action_aliases`): Eq. 9 charges an alias
+  of the demonstrated action as a deviation that no reward can remove.
 
 The true reward only scores and counts here (ratio to the demonstrator, ties); the alias rule
 uses T and F alone. Nothing here chooses a default or an option.
@@ -21,7 +21,6 @@ uses T and F alone. Nothing here chooses a default or an option.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import warnings
@@ -32,40 +31,16 @@ import numpy as np
 import learning
 import models
 from experiments.output import diagnostic_report, markdown_table
-from experiments.styles.basins import _problem, one_demonstration
+from experiments.paired import paired
+from experiments.styles.basins import _problem, one_demonstration, rows_per_style, style_arguments
 from experiments.styles.demonstrator import style_domain, style_plan
 from learning import margin
 from learning.domains.racetrack import racetrack
 from learning.domains.racetrack_styles import load_style, style_names
-from learning.mdp import MDP, empirical_policy
+from learning.mdp import MDP
+from learning.mmp import deviation_cost
 from learning.planning import solve
 from learning.trust import TIE_TOL
-
-
-def alias_classes(mdp: MDP) -> np.ndarray:
-    """(S, A): for each (s, a) the smallest action b whose T(s, b, .) and F(s, b, .) equal a's exactly."""
-    S, A = mdp.n_states, mdp.n_actions
-    rep = np.tile(np.arange(A), (S, 1))
-    rows = np.arange(S) * A
-    for a in range(1, A):
-        for b in range(a):
-            same = rep[:, a] == a  # not yet given to a smaller action
-            for M in (mdp.T, mdp.F):
-                same &= np.asarray(abs(M[rows + a] - M[rows + b]).sum(axis=1)).ravel() == 0
-            rep[same, a] = rep[same, b]
-    return rep
-
-
-def alias_free_margin(mdp: MDP, trajs, rep: np.ndarray) -> np.ndarray:
-    """Eq. 9's l (S*A,) with an action charged 1 - pi_E(its alias class) on the demonstrated states."""
-    expert, visited = empirical_policy(mdp, trajs)
-    S, A = mdp.n_states, mdp.n_actions
-    mass = np.zeros((S, A))
-    for a in range(A):
-        np.add.at(mass, (np.arange(S), rep[:, a]), expert[:, a])
-    l = np.zeros((S, A))
-    l[visited] = 1.0 - np.take_along_axis(mass[visited], rep[visited], axis=1)
-    return l.reshape(-1)
 
 
 def tied_pairs(mdp: MDP, weights: np.ndarray, demo: np.ndarray, rep: np.ndarray) -> tuple[int, int]:
@@ -94,14 +69,15 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     dom = style_domain(racetrack(models.load_track("racetrack-1")), load_style(name))
     plan, mdp = style_plan(dom), dom.mdp
     best = learning.policy_value(mdp, plan, dom.weights)
-    rep = alias_classes(mdp)
+    rep = mdp.action_aliases
     rows = []
     for seed in range(seeds):
         trajs = mdp.check_demonstrations(one_demonstration(mdp, plan, seed))
         tied, aliased = tied_pairs(mdp, dom.weights, trajs[0], rep)
         prob = _problem(mdp, trajs)
         as_learned = _fit_row(prob, mdp, dom.weights, best)
-        without = _fit_row(replace(prob, l=alias_free_margin(mdp, trajs, rep)), mdp, dom.weights, best)
+        # the learner's own problem with aliases=True (margin_problem builds it the same way)
+        without = _fit_row(replace(prob, l=deviation_cost(mdp, trajs, aliases=True).reshape(-1)), mdp, dom.weights, best)
         rows.append([name, str(seed), str(tied), str(aliased), *as_learned, *without])
         print(" | ".join(rows[-1]), flush=True)
     return rows
@@ -116,7 +92,7 @@ def _alias_shares() -> str:
     for track in ("racetrack-1", "racetrack-2"):
         base = racetrack(models.load_track(track))
         for label, mdp in (("rich basis", style_domain(base, style(style_names()[0])).mdp), ("paper's features", base.mdp)):
-            shared = np.any(alias_classes(mdp) != np.arange(mdp.n_actions), axis=1)
+            shared = np.any(mdp.action_aliases != np.arange(mdp.n_actions), axis=1)
             parts.append(f"{track} ({label}) {shared.mean():.0%}")
     return "States with an aliased action pair: " + ", ".join(parts) + "."
 
@@ -126,7 +102,7 @@ def _race_aliases() -> str:
     from experiments.mmp_identity_check import _race_inputs
 
     mdp, demos = _race_inputs()
-    rep = alias_classes(mdp)
+    rep = mdp.action_aliases
     demo = np.asarray(demos[0])
     aliased = sum(int(np.count_nonzero(rep[s] == rep[s, a]) > 1) for s, a in demo)
     shared = np.any(rep != np.arange(mdp.n_actions), axis=1)
@@ -145,28 +121,25 @@ def _summary(rows: list[list]) -> str:
             f"(which uses no true reward) rose in {int((agree_after > agree_before).sum())} and fell in "
             f"{int((agree_after < agree_before).sum())}; the ratio to the demonstrator rose in "
             f"{int((after > before).sum())} and fell in {int((after < before).sum())}, mean "
-            f"{before.mean():.3f} -> {after.mean():.3f} over the {len(rows)} runs.")
+            f"{before.mean():.3f} -> {after.mean():.3f} over the {len(rows)} runs. Paired by seed (without minus "
+            "with the margin on aliases): " + "; ".join(_paired_line(rows, style) for style in dict.fromkeys(r[0] for r in rows))
+            + " (mean [95 % Student-t interval over the seeds]).")
+
+
+def _paired_line(rows: list[list], style: str) -> str:
+    mine = [r for r in rows if r[0] == style]
+    p = paired({r[1]: float(r[8]) for r in mine}, {r[1]: float(r[5]) for r in mine})
+    return f"{style} {p.interval()}"
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.styles.aliases", description=__doc__.splitlines()[0])
-    ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
-    ap.add_argument("--seeds", type=int, default=3, help="demonstration seeds 0..N-1 (default 3)")
-    ap.add_argument("--jobs", type=int, default=1, help="worker processes, one style each (default 1)")
+    ap = style_arguments("python -m experiments.styles.aliases", __doc__.splitlines()[0])
     ap.add_argument("--race", action="store_true",
                     help="also count aliases on the demonstration of `apprentice race` (its MuJoCo-estimated "
                          "model, from the model cache)")
     ap.add_argument("--output", default=None, help="write the table to this markdown file")
     args = ap.parse_args(argv)
-    styles = args.styles or style_names()
-    if args.jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(min(args.jobs, len(styles))) as pool:
-            per_style = list(pool.map(_style_rows, styles, [args.seeds] * len(styles)))
-    else:
-        per_style = [_style_rows(name, args.seeds) for name in styles]
-    rows = [r for rs in per_style for r in rs]
+    rows = rows_per_style(_style_rows, args)
     shares = _alias_shares() + (" " + _race_aliases() if args.race else "")
     table = markdown_table(["style", "seed", "tied (step, action) pairs", "of them aliases",
                             "agreement, Eq. 9", "ratio, Eq. 9", "CPU s", "agreement, aliases free",

@@ -85,22 +85,33 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.styles.basins", description=__doc__.splitlines()[0])
+def style_arguments(prog: str, description: str) -> argparse.ArgumentParser:
+    """The options the style diagnostics share: --styles, --seeds, --jobs (one style per worker)."""
+    ap = argparse.ArgumentParser(prog=prog, description=description)
     ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
     ap.add_argument("--seeds", type=int, default=3, help="demonstration seeds 0..N-1 (default 3)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes, one style each (default 1)")
-    ap.add_argument("--output", default=None, help="write the table to this markdown file")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def rows_per_style(style_rows, args) -> list[list]:
+    """``style_rows(name, seeds)`` for every style of ``args``, in ``args.jobs`` worker processes."""
     styles = args.styles or style_names()
     if args.jobs > 1:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(min(args.jobs, len(styles))) as pool:
-            per_style = list(pool.map(_style_rows, styles, [args.seeds] * len(styles)))
+            per_style = list(pool.map(style_rows, styles, [args.seeds] * len(styles)))
     else:
-        per_style = [_style_rows(name, args.seeds) for name in styles]
-    rows = [r for rs in per_style for r in rs]
+        per_style = [style_rows(name, args.seeds) for name in styles]
+    return [r for rs in per_style for r in rs]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = style_arguments("python -m experiments.styles.basins", __doc__.splitlines()[0])
+    ap.add_argument("--output", default=None, help="write the table to this markdown file")
+    args = ap.parse_args(argv)
+    rows = rows_per_style(_style_rows, args)
     table = markdown_table(["style", "seed", "start", "rho chosen", "action agreement", "J at rho = 1e-4",
                             "ratio to the demonstrator", "exact plans", "CPU s"], rows)
     diagnostic_report("experiments.styles.basins", "Bootstrapped MMP's basins on the style rewards (diagnostic)", __doc__,
