@@ -108,11 +108,13 @@ class MDP:
         S, A = self.n_states, self.n_actions
         rep = np.tile(np.arange(A), (S, 1))
         rows = np.arange(S) * A
+        # each action's (S, S) transition and (S, k) feature rows, sliced once
+        blocks = [(self.T[rows + a], self.F[rows + a]) for a in range(A)]
         for a in range(1, A):
             for b in range(a):
                 same = rep[:, a] == a  # not yet given to a smaller action
-                for M in (self.T, self.F):
-                    same &= np.asarray(abs(M[rows + a] - M[rows + b]).sum(axis=1)).ravel() == 0
+                for Ma, Mb in zip(blocks[a], blocks[b]):
+                    same &= np.asarray(abs(Ma - Mb).sum(axis=1)).ravel() == 0
                 rep[same, a] = rep[same, b]
         return _read_only(rep)
 

@@ -5,7 +5,7 @@ the one 20-step demonstration per seed of :mod:`experiments.styles.basins` (disc
 rich basis), two things.
 
 * Of the (demonstrated step, other action) pairs the style's true reward leaves tied
-  (:func:`experiments.styles.ties.tied_steps`' test, per action), how many are *aliases*: the
+  (:func:`experiments.styles.ties.tied_actions`), how many are *aliases*: the
   other action has exactly the demonstrated action's transition row T(s, a, .) and feature row
   F(s, a, .), so no reward of the basis can tell the two apart (a car at its top speed that
   accelerates, one pressed against a wall that steers into it).
@@ -34,26 +34,21 @@ from experiments.output import diagnostic_report, markdown_table
 from experiments.paired import paired
 from experiments.styles.basins import _problem, one_demonstration, rows_per_style, style_arguments
 from experiments.styles.demonstrator import style_domain, style_plan
+from experiments.styles.ties import tied_actions
 from learning import margin
 from learning.domains.racetrack import racetrack
 from learning.domains.racetrack_styles import load_style, style_names
 from learning.mdp import MDP
 from learning.mmp import deviation_cost
 from learning.planning import solve
-from learning.trust import TIE_TOL
 
 
 def tied_pairs(mdp: MDP, weights: np.ndarray, demo: np.ndarray, rep: np.ndarray) -> tuple[int, int]:
     """(tied (step, other action) pairs under ``weights``, how many of them are aliases)."""
-    Q = solve(mdp, weights).Q.reshape(mdp.n_states, mdp.n_actions)
-    tol = TIE_TOL * float(np.abs(Q).max())
-    tied = aliased = 0
-    for s, a in demo:
-        for b in range(mdp.n_actions):
-            if b != a and Q[s, b] >= Q[s, a] - tol:
-                tied += 1
-                aliased += int(rep[s, b] == rep[s, a])
-    return tied, aliased
+    tied = tied_actions(mdp, weights, demo)
+    s, a = demo[:, 0], demo[:, 1]
+    aliased = tied & (rep[s] == rep[s, a][:, None])
+    return int(tied.sum()), int(aliased.sum())
 
 
 def _fit_row(prob: margin.MarginProblem, mdp: MDP, weights: np.ndarray, best: float) -> list[str]:
@@ -86,12 +81,10 @@ def _style_rows(name: str, seeds: int) -> list[list]:
 def _alias_shares() -> str:
     """The share of states with an aliased action pair, in the rich-basis model of each track and
     in the paper's three-feature one (F enters the rule: a feature can tell two moves apart)."""
-    from learning.domains.racetrack_styles import load_style as style
-
     parts = []
     for track in ("racetrack-1", "racetrack-2"):
         base = racetrack(models.load_track(track))
-        for label, mdp in (("rich basis", style_domain(base, style(style_names()[0])).mdp), ("paper's features", base.mdp)):
+        for label, mdp in (("rich basis", style_domain(base, load_style(style_names()[0])).mdp), ("paper's features", base.mdp)):
             shared = np.any(mdp.action_aliases != np.arange(mdp.n_actions), axis=1)
             parts.append(f"{track} ({label}) {shared.mean():.0%}")
     return "States with an aliased action pair: " + ", ".join(parts) + "."

@@ -28,15 +28,21 @@ from learning.planning import solve
 from learning.trust import TIE_TOL
 
 
-def tied_steps(mdp, weights, demo: np.ndarray) -> int:
-    """Demonstrated steps (s, a) with max_{b != a} Q(s, b) >= Q(s, a) - TIE_TOL max |Q| under ``weights``
-    (ties, or a worse demonstrated action)."""
+def tied_actions(mdp, weights, demo: np.ndarray) -> np.ndarray:
+    """(steps, A) bool: the other actions b of each demonstrated step (s, a) with
+    Q(s, b) >= Q(s, a) - TIE_TOL max |Q| under ``weights`` (tied, or better than a)."""
     Q = solve(mdp, weights).Q.reshape(mdp.n_states, mdp.n_actions)
     tol = TIE_TOL * float(np.abs(Q).max())
     s, a = demo[:, 0], demo[:, 1]
-    others = Q[s].copy()
-    others[np.arange(len(s)), a] = -np.inf
-    return int(np.count_nonzero(others.max(axis=1) >= Q[s, a] - tol))
+    tied = Q[s] >= (Q[s, a] - tol)[:, None]
+    tied[np.arange(len(s)), a] = False
+    return tied
+
+
+def tied_steps(mdp, weights, demo: np.ndarray) -> int:
+    """Demonstrated steps (s, a) with max_{b != a} Q(s, b) >= Q(s, a) - TIE_TOL max |Q| under ``weights``
+    (ties, or a worse demonstrated action)."""
+    return int(np.count_nonzero(tied_actions(mdp, weights, demo).any(axis=1)))
 
 
 def main(argv: list[str] | None = None) -> int:
