@@ -1,9 +1,10 @@
-"""Bootstrapped minus Monte Carlo MMP, paired by seed, from committed ``styles.csv`` files.
+"""Paired comparisons of the styles learners by seed, from committed ``styles.csv`` files.
 
 ``python -m experiments.styles.paired_report results/styles.csv [more.csv ...]`` prints the
-paired section that ``apprentice reproduce styles`` writes into its ``styles.md``
-(:func:`experiments.styles.reproduce.paired_section`), for runs whose markdown predates it or
-that were split over several invocations.
+paired sections that ``apprentice reproduce styles`` writes into its ``styles.md``
+(:func:`experiments.styles.reproduce.paired_section`: each bootstrapped learner minus its Monte
+Carlo counterpart, and bootstrapped MaxEnt IRL minus bootstrapped MMP), for runs whose markdown
+predates them or that were split over several invocations (e.g. one file per learner).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def main(argv: list[str]) -> int:
         except (OSError, ValueError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-    print("\n".join(paired_section(rows)) or "no (setting, style, n) has both MMP variants on a common seed")
+    print("\n".join(paired_section(rows)) or "no (setting, style, n) has both learners of a compared pair on a common seed")
     return 0
 
 

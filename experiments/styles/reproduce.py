@@ -298,29 +298,39 @@ def write_outputs(out: Path, rows: list[dict], refs: list[dict], command: str, *
     print(f"wrote {out / name}.csv, .md, .png")
 
 
+# (bootstrapped learner, its Monte Carlo counterpart): the target is set on the first pair's
+# bootstrapped learner; the others are measured beside it on the same demonstrations.
+LEARNER_PAIRS = ((registry.BOOTSTRAPPED_MMP, registry.MMP), (registry.BOOTSTRAPPED_MAXENT_IRL, registry.MAXENT_IRL))
+TARGET_RATIO = 0.95
+
+
 def claims(rows: list[dict], refs: list[dict]) -> list[str]:
     """The issue's target, checked on the numbers: bootstrapped MMP from ONE demonstration earns
-    >= 0.95 of the demonstrator in every style, with Monte Carlo MMP beside it."""
+    >= 0.95 of the demonstrator in every style, with Monte Carlo MMP beside it; the same
+    measure for the other bootstrapped learner of :data:`LEARNER_PAIRS` where the run has it."""
     summary = summarise(rows)
-    boot, mc = registry.BOOTSTRAPPED_MMP.name, registry.MMP.name
     out = []
-    for setting in dict.fromkeys(r["setting"] for r in refs):
-        parts, met, beats, runs = [], True, True, 0
-        for ref in (r for r in refs if r["setting"] == setting):
-            b = summary.get((setting, ref["style"], boot, 1))
-            m = summary.get((setting, ref["style"], mc, 1))
-            if b is None:
-                met = False
-                continue
-            met &= b[0] >= 0.95
-            runs = b[4]
-            beats &= m is None or b[0] > m[0]
-            parts.append(f"{ref['style']} {b[0]:.3f} (Monte Carlo MMP {m[0]:.3f})" if m else f"{ref['style']} {b[0]:.3f}")
-        if parts:
-            out.append(f"* {setting}, n = 1, bootstrapped MMP / demonstrator over {runs} "
-                       f"seed(s): {'; '.join(parts)}. Target >= 0.95 in every style: {'met' if met else 'not met'}; "
-                       f"bootstrapping beats Monte Carlo in every style: {'yes' if beats else 'no'}.")
-    for method in (boot, mc):
+    for pair_index, (boot_m, mc_m) in enumerate(LEARNER_PAIRS):
+        boot, mc = boot_m.name, mc_m.name
+        for setting in dict.fromkeys(r["setting"] for r in refs):
+            parts, met, beats, runs = [], True, True, 0
+            for ref in (r for r in refs if r["setting"] == setting):
+                b = summary.get((setting, ref["style"], boot, 1))
+                m = summary.get((setting, ref["style"], mc, 1))
+                if b is None:
+                    met = False
+                    continue
+                met &= b[0] >= TARGET_RATIO
+                runs = b[4]
+                beats &= m is None or b[0] > m[0]
+                parts.append(f"{ref['style']} {b[0]:.3f} ({mc_m.label} {m[0]:.3f})" if m else f"{ref['style']} {b[0]:.3f}")
+            if parts:
+                target = "Target" if pair_index == 0 else f"The target's threshold (set on {LEARNER_PAIRS[0][0].label})"
+                out.append(f"* {setting}, n = 1, {boot_m.label} / demonstrator over {runs} "
+                           f"seed(s): {'; '.join(parts)}. {target} >= {TARGET_RATIO} in every style: "
+                           f"{'met' if met else 'not met'}; bootstrapping beats Monte Carlo in every style: "
+                           f"{'yes' if beats else 'no'}.")
+    for method in (m.name for pair in LEARNER_PAIRS for m in pair):
         mine = [r for r in rows if r["method"] == method]
         if mine:
             wall = [r["learn_seconds"] for r in mine]
@@ -335,10 +345,9 @@ def claims(rows: list[dict], refs: list[dict]) -> list[str]:
 def trust_claims(rows: list[dict], refs: list[dict]) -> list[str]:
     """How many runs the trust column flags, and (MuJoCo) how many of the runs that finish none of
     their episodes are among them."""
-    boot, mc = registry.BOOTSTRAPPED_MMP.name, registry.MMP.name
     out = []
     for setting in dict.fromkeys(r["setting"] for r in refs):
-        for method in (boot, mc):
+        for method in (m.name for pair in LEARNER_PAIRS for m in pair):
             mine = [r for r in rows if r["setting"] == setting and r["method"] == method]
             if not mine:
                 continue
@@ -398,28 +407,39 @@ def _markdown(rows: list[dict], refs: list[dict], header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def paired_section(rows: list[dict]) -> list[str]:
-    """Bootstrapped minus Monte Carlo MMP's ratio, per seed at each (setting, style, n)."""
+# The paired comparisons a styles run reports where it has both learners: each bootstrapped
+# learner against its Monte Carlo counterpart, and the two bootstrapped learners.
+PAIRED = (*LEARNER_PAIRS, (registry.BOOTSTRAPPED_MAXENT_IRL, registry.BOOTSTRAPPED_MMP))
+
+
+def paired_section(rows: list[dict], pairs=PAIRED) -> list[str]:
+    """Per (a, b) of ``pairs``: a's ratio minus b's, per seed at each (setting, style, n)."""
     from experiments.paired import INTERVAL_NOTE, paired
 
-    boot, mc = registry.BOOTSTRAPPED_MMP.name, registry.MMP.name
     ratio = {(r["setting"], r["style"], r["method"], r["n"], r["seed"]): r["ratio"] for r in rows}
     cases = list(dict.fromkeys((r["setting"], r["style"], r["n"]) for r in rows))
-    table = []
-    for setting, style, n in cases:
-        a, b = ({k[4]: v for k, v in ratio.items() if k[:4] == (setting, style, m, n)} for m in (boot, mc))
-        if not a or not b or not set(a) & set(b):
-            continue
-        p = paired(a, b)
-        table.append([setting, style, str(n), p.per_seed(), p.interval(),
-                      "yes" if p.holds else ("no: Monte Carlo better" if p.high < 0 else "no")])
-    if not table:
-        return []
-    return ["## Bootstrapped minus Monte Carlo MMP, paired by seed\n",
-            "Ratio to the demonstrator, bootstrapped MMP's minus Monte Carlo MMP's on the same seed "
-            "(same demonstrations). " + INTERVAL_NOTE, "",
-            markdown_table(["setting", "style", "n", "per-seed differences", "mean [95 % interval]",
-                            "bootstrapping better"], table), ""]
+    out = []
+    for first, second in pairs:
+        if (first, second) == (registry.BOOTSTRAPPED_MMP, registry.MMP):  # the words committed files carry
+            title, better, worse = "Bootstrapped minus Monte Carlo MMP", "bootstrapping better", "Monte Carlo"
+        else:
+            title = f"{first.label[0].upper()}{first.label[1:]} minus {second.label}"
+            better, worse = f"{first.label} better", second.label
+        table = []
+        for setting, style, n in cases:
+            a, b = ({k[4]: v for k, v in ratio.items() if k[:4] == (setting, style, m.name, n)} for m in (first, second))
+            if not a or not b or not set(a) & set(b):
+                continue
+            p = paired(a, b)
+            table.append([setting, style, str(n), p.per_seed(), p.interval(),
+                          "yes" if p.holds else (f"no: {worse} better" if p.high < 0 else "no")])
+        if table:
+            out += [f"## {title}, paired by seed\n",
+                    f"Ratio to the demonstrator, {first.label}'s minus {second.label}'s on the same seed "
+                    "(same demonstrations). " + INTERVAL_NOTE, "",
+                    markdown_table(["setting", "style", "n", "per-seed differences", "mean [95 % interval]", better],
+                                   table), ""]
+    return out
 
 
 def _figure(rows: list[dict], refs: list[dict]) -> bytes:
