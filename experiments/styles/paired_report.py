@@ -1,6 +1,6 @@
 """Paired comparisons of the styles learners by seed, from committed ``styles.csv`` files.
 
-``python -m experiments.styles.paired_report results/styles.csv [more.csv ...]`` prints the
+``python -m experiments.styles.paired_report results/styles.csv [more.csv ...] [--pair A B]`` prints the
 paired sections that ``apprentice reproduce styles`` writes into its ``styles.md``
 (:func:`experiments.styles.reproduce.paired_section`: each bootstrapped learner minus its Monte
 Carlo counterpart, and bootstrapped MaxEnt IRL minus bootstrapped MMP), for runs whose markdown
@@ -9,11 +9,13 @@ predates them or that were split over several invocations (e.g. one file per lea
 
 from __future__ import annotations
 
+import argparse
 import csv
 import sys
 from pathlib import Path
 
-from experiments.styles.reproduce import paired_section
+from experiments import registry
+from experiments.styles.reproduce import PAIRED, paired_section
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -26,17 +28,25 @@ def read_rows(path: Path) -> list[dict]:
 
 
 def main(argv: list[str]) -> int:
-    if not argv:
-        print("usage: python -m experiments.styles.paired_report STYLES.csv [STYLES.csv ...]", file=sys.stderr)
+    parser = argparse.ArgumentParser(prog="python -m experiments.styles.paired_report",
+                                     description="Paired differences by seed of the styles learners, from styles.csv files.")
+    parser.add_argument("csv", nargs="+", type=Path, help="styles.csv files (their rows are pooled)")
+    parser.add_argument("--pair", nargs=2, action="append", metavar=("A", "B"),
+                        help="report A minus B (registry method names; repeatable) instead of the default pairs")
+    args = parser.parse_args(argv)
+    try:
+        pairs = [tuple(registry.method(name) for name in pair) for pair in args.pair] if args.pair else PAIRED
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
     rows = []
-    for p in argv:
+    for p in args.csv:
         try:
-            rows += read_rows(Path(p))
+            rows += read_rows(p)
         except (OSError, ValueError) as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-    print("\n".join(paired_section(rows)) or "no (setting, style, n) has both learners of a compared pair on a common seed")
+    print("\n".join(paired_section(rows, pairs)) or "no (setting, style, n) has both learners of a compared pair on a common seed")
     return 0
 
 
