@@ -13,7 +13,7 @@ from experiments.output import markdown_table
 
 TITLE = "Style learners on the rich basis (issue 17)"
 TARGET = 10.0  # seconds per learning run on racetrack-1 with the rich basis
-METHODS = (registry.BOOTSTRAPPED_MMP, registry.MMP)
+METHODS = (registry.BOOTSTRAPPED_MMP, registry.MMP, registry.BOOTSTRAPPED_MAXENT_IRL, registry.MAXENT_IRL)
 
 
 def run(quick: bool) -> str:
@@ -42,7 +42,8 @@ def run(quick: bool) -> str:
                     out = m.learner(dom.mdp, demos)  # the registry's learner with its defaults
                 cpu.append(time.process_time() - c0)
                 wall.append(out.seconds)
-                plans.append(out.info["plans"])
+                # MMP counts its exact plans, MaxEnt IRL its soft policy-iteration solves
+                plans.append(out.info["plans"] if "plans" in out.info else out.info["soft_solves"])
             worst = max(max(wall), max(cpu))
             rows.append([name, m.label, k, f"{np.mean(wall):.3g}", f"{np.mean(cpu):.3g}", f"{np.mean(plans):.0f}",
                          f"{1000 * np.sum(cpu) / max(np.sum(plans), 1):.0f}", TARGET,
@@ -52,7 +53,7 @@ def run(quick: bool) -> str:
             f"learning's defaults. Load average {os.getloadavg()[0]:.1f} at the end ({load0:.1f} at the start): "
             f"wall seconds grow with the load, CPU seconds (this process) are what a run costs on an idle core. "
             f"`exact plans`: policy-iteration solves of the run (the cutting planes' loss-augmented plans, the "
-            f"expert-consistent plans of DCA, the greedy plan per rho); nearly all of the time is spent in them "
-            f"(`ms CPU / plan`).\n\n"
+            f"expert-consistent plans of DCA, the greedy plan per rho; for the MaxEnt learners, their soft "
+            f"policy-iteration solves); nearly all of the time is spent in them (`ms CPU / plan`).\n\n"
             + markdown_table(["style", "learner", "features", "wall s", "CPU s", "exact plans", "ms CPU / plan",
                               "target s", "met"], rows) + "\n")
