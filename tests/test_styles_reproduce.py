@@ -55,6 +55,16 @@ def test_claims_check_the_target_on_the_numbers():
     assert "nan s CPU" in mc_time and "not met" in mc_time  # no CPU figure: the target cannot be called met
     rows[0]["ratio"] = 0.90
     assert "not met" in claims(rows, refs)[0]
+    # the MaxEnt pair gets its own line, judged by the same threshold, after the MMP pair's
+    rows += [row(s, m, r, 0) for s, m, r in (("a", "bootstrapped-maxent-irl", 0.96), ("b", "bootstrapped-maxent-irl", 0.95),
+                                             ("a", "maxent-irl", 0.4), ("b", "maxent-irl", 0.6))]
+    lines = claims(rows, refs)
+    assert "bootstrapped MMP / demonstrator" in lines[0] and "not met" in lines[0]
+    assert lines[1].startswith("* mujoco, n = 1, bootstrapped MaxEnt IRL / demonstrator over 1 seed(s)")
+    assert "a 0.960 (MaxEnt IRL 0.400); b 0.950 (MaxEnt IRL 0.600)" in lines[1]
+    assert "threshold (set on bootstrapped MMP) >= 0.95 in every style: met" in lines[1]
+    assert "beats Monte Carlo in every style: yes" in lines[1]
+    assert sum("learning took" in line for line in lines) == 4
 
 
 def test_partial_outputs_say_so_and_leave_the_missing_panel_empty(tmp_path):
