@@ -421,10 +421,10 @@ def paired_section(rows: list[dict], pairs=PAIRED) -> list[str]:
     out = []
     for first, second in pairs:
         if (first, second) == (registry.BOOTSTRAPPED_MMP, registry.MMP):  # the words committed files carry
-            title, better, worse = "Bootstrapped minus Monte Carlo MMP", "bootstrapping better", "Monte Carlo"
+            title, better, worse = "Bootstrapped minus Monte Carlo MMP", "bootstrapping better", "no: Monte Carlo better"
         else:
             title = f"{first.label[0].upper()}{first.label[1:]} minus {second.label}"
-            better, worse = f"{first.label} better", second.label
+            better, worse = f"{first.label} better", f"no: {second.label} better"
         table = []
         for setting, style, n in cases:
             a, b = ({k[4]: v for k, v in ratio.items() if k[:4] == (setting, style, m.name, n)} for m in (first, second))
@@ -432,7 +432,7 @@ def paired_section(rows: list[dict], pairs=PAIRED) -> list[str]:
                 continue
             p = paired(a, b)
             table.append([setting, style, str(n), p.per_seed(), p.interval(),
-                          "yes" if p.holds else (f"no: {worse} better" if p.high < 0 else "no")])
+                          "yes" if p.holds else (worse if p.high < 0 else "no")])
         if table:
             out += [f"## {title}, paired by seed\n",
                     f"Ratio to the demonstrator, {first.label}'s minus {second.label}'s on the same seed "
