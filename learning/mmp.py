@@ -44,9 +44,8 @@ def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0, aliases: bool = F
     l = np.full((mdp.n_states, mdp.n_actions), float(unvisited))
     if aliases:
         rep = mdp.action_aliases[visited]
-        mass = np.zeros((visited.size, mdp.n_actions))
-        for a in range(mdp.n_actions):
-            np.add.at(mass, (np.arange(visited.size), rep[:, a]), expert[visited, a])
+        mass = np.zeros((visited.size, mdp.n_actions))  # the expert's probability of each alias class
+        np.add.at(mass, (np.arange(visited.size)[:, None], rep), expert[visited])
         l[visited] = 1.0 - np.take_along_axis(mass, rep, axis=1)
     else:
         l[visited] = 1.0 - expert[visited]
