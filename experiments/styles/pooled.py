@@ -1,0 +1,99 @@
+"""Every method of several ``styles.csv`` files side by side, on the cases they share.
+
+``python -m experiments.styles.pooled A.csv B.csv [...] [--n 1 5 10] [--output FILE]``: pools
+the run rows of the files (for example one reproduction of the generalisers and the committed
+ones of the MMP and MaxEnt learners) and keeps only the (setting, style, n, seed) cases that
+every method in them ran, so each column compares the methods on the same demonstrations.
+Per setting, one row per method and one column per (style, n): the mean ratio of the learned
+policy's true style return to the demonstrator's over those seeds, then how many of the
+method's runs the trust column flags (warnings that use no style reward).
+Methods are in the registry's order; a method absent from every file is not listed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from experiments import registry
+from experiments.output import diagnostic_report, markdown_table
+from experiments.styles.paired_report import read_rows
+
+
+def common_cases(rows: list[dict]) -> tuple[list[dict], list[str]]:
+    """The rows of the (setting, style, n, seed) cases every method of ``rows`` has, and the
+    methods in the registry's order. A method appearing twice for one case keeps its first row."""
+    methods = [m for m in registry.METHODS if any(r["method"] == m for r in rows)]
+    first: dict[tuple, dict] = {}
+    for r in rows:
+        first.setdefault((r["setting"], r["style"], r["n"], r["seed"], r["method"]), r)
+    by_case: dict[tuple, set[str]] = {}
+    for (setting, style, n, seed, m) in first:
+        by_case.setdefault((setting, style, n, seed), set()).add(m)
+    shared = {case for case, present in by_case.items() if present >= set(methods)}
+    return [r for key, r in first.items() if key[:4] in shared], methods
+
+
+def _flagged(r: dict) -> bool:
+    try:
+        return int(float(r.get("trust_warnings") or 0)) > 0
+    except ValueError:
+        return False
+
+
+def pooled_tables(rows: list[dict], n_values: list[int] | None = None) -> str:
+    """Markdown: per setting, mean ratio per method and (style, n) on the shared cases."""
+    kept, methods = common_cases(rows)
+    if n_values:
+        kept = [r for r in kept if r["n"] in set(n_values)]
+    if not kept:
+        return "no (setting, style, n, seed) case has every method of these files"
+    out = []
+    for setting in sorted({r["setting"] for r in kept}):
+        here = [r for r in kept if r["setting"] == setting]
+        columns = sorted({(r["style"], r["n"]) for r in here})
+        seeds = sorted({r["seed"] for r in here})
+        body = []
+        for m in methods:
+            cells = []
+            for style, n in columns:
+                ratios = [r["ratio"] for r in here if r["method"] == m and r["style"] == style and r["n"] == n]
+                cells.append(f"{np.mean(ratios):.3f}" if ratios else "")
+            mine = [r for r in here if r["method"] == m]
+            body.append([registry.METHODS[m].label, *cells, f"{sum(map(_flagged, mine))} / {len(mine)}"])
+        out.append(f"### {setting} (seeds {', '.join(map(str, seeds))}; mean ratio to the demonstrator)\n\n"
+                   + markdown_table(["method", *[f"{style} n={n}" for style, n in columns], "runs flagged"], body))
+    return "\n\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m experiments.styles.pooled", description=__doc__.splitlines()[0])
+    ap.add_argument("csv", nargs="+", type=Path, help="styles.csv files (their rows are pooled)")
+    ap.add_argument("--n", nargs="+", type=int, default=None, help="only these numbers of demonstrations")
+    ap.add_argument("--output", default=None, help="write the tables to this markdown file")
+    args = ap.parse_args(argv)
+    rows = []
+    for p in args.csv:
+        try:
+            rows += read_rows(p)
+        except (OSError, ValueError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+    unknown = sorted({r["method"] for r in rows} - set(registry.METHODS))
+    if unknown:
+        print(f"error: unknown method(s) {', '.join(unknown)} in the files", file=sys.stderr)
+        return 2
+    try:
+        diagnostic_report("experiments.styles.pooled", "Every styles method on the cases they share", __doc__,
+                          pooled_tables(rows, args.n), argv, args.output)
+    except OSError as e:
+        print(f"error: cannot write {args.output}: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
