@@ -19,7 +19,7 @@ def test_only_the_cases_every_method_ran_are_compared():
     assert methods == ["bootstrapped-mmp", "knn"]  # the registry's order
     assert sorted({r["seed"] for r in kept}) == [0, 1]
     text = pooled_tables(rows)
-    assert "seeds 0, 1;" in text
+    assert "seeds 0, 1;" in text and "| racer n=1 (2) |" in text
     # bootstrapped MMP's mean over seeds 0 and 1 only (0.3, not 0.4); k-NN flagged on seed 1
     assert "| bootstrapped MMP | 0.300 | 0 / 2 |" in text
     assert "| Manhattan k-NN | 0.600 | 1 / 2 |" in text
@@ -30,6 +30,7 @@ def test_a_duplicated_case_keeps_its_first_row_and_n_filters():
     assert "| Monte Carlo MMP | 0.500 | 0.100 | 0 / 2 |" in pooled_tables(rows)
     assert "n=5" not in pooled_tables(rows, [1])
     assert pooled_tables(rows, [7]).startswith("no (setting, style, n, seed) case")
+    assert pooled_tables(rows, seeds=[1]).startswith("no (setting, style, n, seed) case")
 
 
 def test_cli_writes_the_file_and_rejects_bad_input(tmp_path, capsys):

@@ -117,3 +117,21 @@ def test_paired_section_differences_by_seed_and_reads_back_from_the_csv(tmp_path
     assert report([str(path)]) == 0
     assert report([str(tmp_path / "missing.csv")]) == 2
     assert report([str(path), "--pair", "bootstrapped-mmp", "no-such-learner"]) == 2
+
+
+def test_figure_draws_lpal_on_a_generaliser_dashed_in_the_generalisers_colour():
+    from experiments.styles.reproduce import _line_looks
+
+    looks = _line_looks(["bootstrapped-mmp", "mmp", "knn", "lpal+knn", "regression", "lpal+regression"])
+    assert looks["lpal+knn"]["color"] == looks["knn"]["color"] and looks["lpal+knn"]["ls"] == "--"
+    assert looks["lpal+regression"]["color"] == looks["regression"]["color"]
+    assert looks["knn"]["ls"] == "-" and looks["bootstrapped-mmp"]["marker"] == "o"
+    plain = ["bootstrapped-mmp", "mmp", "knn", "regression"]
+    assert len({looks[m]["color"] for m in plain}) == len(plain)  # one colour per family
+    # the first methods keep matplotlib's default cycle (tab10), as the committed figures have them
+    import matplotlib
+    assert looks["bootstrapped-mmp"]["color"] == matplotlib.colormaps["tab10"].colors[0]
+    many = ["bootstrapped-mmp", "mmp", "lpal", "bootstrapped-lpal", "maxent-irl", "bootstrapped-maxent-irl", "knn",
+            "knn-euclidean", "soft-local-homomorphism", "maximum-entropy", "regression", "complete-policy"]
+    looks = _line_looks(many)
+    assert len({looks[m]["color"] for m in many}) == len(many)  # tab20 beyond ten families

@@ -5,8 +5,9 @@ the run rows of the files (for example one reproduction of the generalisers and 
 ones of the MMP and MaxEnt learners) and keeps only the (setting, style, n, seed) cases that
 every method in them ran, so each column compares the methods on the same demonstrations.
 Per setting, one row per method and one column per (style, n): the mean ratio of the learned
-policy's true style return to the demonstrator's over those seeds, then how many of the
-method's runs the trust column flags (warnings that use no style reward).
+policy's true style return to the demonstrator's over that column's shared seeds (their number
+in brackets; ``--seeds`` keeps only some), then how many of the method's runs the trust column
+flags (warnings that use no style reward).
 Methods are in the registry's order; a method absent from every file is not listed.
 """
 
@@ -44,18 +45,21 @@ def _flagged(r: dict) -> bool:
         return False
 
 
-def pooled_tables(rows: list[dict], n_values: list[int] | None = None) -> str:
-    """Markdown: per setting, mean ratio per method and (style, n) on the shared cases."""
+def pooled_tables(rows: list[dict], n_values: list[int] | None = None, seeds: list[int] | None = None) -> str:
+    """Markdown: per setting, mean ratio per method and (style, n) on the shared cases; each
+    column's header says over how many seeds."""
     kept, methods = common_cases(rows)
     if n_values:
         kept = [r for r in kept if r["n"] in set(n_values)]
+    if seeds is not None:
+        kept = [r for r in kept if r["seed"] in set(seeds)]
     if not kept:
         return "no (setting, style, n, seed) case has every method of these files"
     out = []
     for setting in sorted({r["setting"] for r in kept}):
         here = [r for r in kept if r["setting"] == setting]
         columns = sorted({(r["style"], r["n"]) for r in here})
-        seeds = sorted({r["seed"] for r in here})
+        seeds_of = {c: sorted({r["seed"] for r in here if (r["style"], r["n"]) == c}) for c in columns}
         body = []
         for m in methods:
             cells = []
@@ -64,8 +68,11 @@ def pooled_tables(rows: list[dict], n_values: list[int] | None = None) -> str:
                 cells.append(f"{np.mean(ratios):.3f}" if ratios else "")
             mine = [r for r in here if r["method"] == m]
             body.append([registry.METHODS[m].label, *cells, f"{sum(map(_flagged, mine))} / {len(mine)}"])
-        out.append(f"### {setting} (seeds {', '.join(map(str, seeds))}; mean ratio to the demonstrator)\n\n"
-                   + markdown_table(["method", *[f"{style} n={n}" for style, n in columns], "runs flagged"], body))
+        seeds = sorted({r["seed"] for r in here})
+        out.append(f"### {setting} (seeds {', '.join(map(str, seeds))}; mean ratio to the demonstrator over the "
+                   f"seeds in each column's brackets)\n\n"
+                   + markdown_table(["method", *[f"{style} n={n} ({len(seeds_of[style, n])})" for style, n in columns],
+                                     "runs flagged"], body))
     return "\n\n".join(out)
 
 
@@ -73,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.styles.pooled", description=__doc__.splitlines()[0])
     ap.add_argument("csv", nargs="+", type=Path, help="styles.csv files (their rows are pooled)")
     ap.add_argument("--n", nargs="+", type=int, default=None, help="only these numbers of demonstrations")
+    ap.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds")
     ap.add_argument("--output", default=None, help="write the tables to this markdown file")
     args = ap.parse_args(argv)
     rows = []
@@ -88,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         diagnostic_report("experiments.styles.pooled", "Every styles method on the cases they share", __doc__,
-                          pooled_tables(rows, args.n), argv, args.output)
+                          pooled_tables(rows, args.n, args.seeds), argv, args.output)
     except OSError as e:
         print(f"error: cannot write {args.output}: {e}", file=sys.stderr)
         return 2

@@ -442,6 +442,28 @@ def paired_section(rows: list[dict], pairs=PAIRED) -> list[str]:
     return out
 
 
+def _line_looks(methods: list[str]) -> dict[str, dict]:
+    """A colour, line style and marker per method: LPAL on a generaliser's policy is drawn
+    dashed, with crosses, in its generaliser's colour (the two often coincide, and then the
+    dashes show both); every other method gets the next colour of matplotlib's cycle (tab10,
+    or tab20 beyond ten colours)."""
+    import matplotlib
+
+    def family(m: str) -> str:
+        method = registry.method(m)
+        return f"generaliser:{method.generaliser.name}" if method.generaliser is not None else m
+
+    families = list(dict.fromkeys(family(m) for m in methods))
+    palette = matplotlib.colormaps["tab10" if len(families) <= 10 else "tab20"].colors
+    looks = {}
+    for m in methods:
+        method = registry.method(m)
+        on_generaliser = method.generaliser is not None and method.learner is not None
+        looks[m] = {"color": palette[families.index(family(m)) % len(palette)],
+                    "ls": "--" if on_generaliser else "-", "marker": "x" if on_generaliser else "o"}
+    return looks
+
+
 def _figure(rows: list[dict], refs: list[dict]) -> bytes:
     import io
 
@@ -466,17 +488,18 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
                              fontsize=10)
                 continue
             methods = list(dict.fromkeys(k[2] for k in keys))
+            look = _line_looks(methods)
             for mi, m in enumerate(methods):
                 ns = sorted(k[3] for k in keys if k[2] == m)
                 mean = np.array([summary[(setting, style, m, n)][0] for n in ns])
                 std = np.array([summary[(setting, style, m, n)][1] for n in ns])
                 if len(ns) == 1:  # a band around one point is invisible: error bars, side by side, show the spread
                     dodge = 0.3 * (mi - (len(methods) - 1) / 2) / max(len(methods) - 1, 1)
-                    ax.errorbar([ns[0] + dodge], mean, yerr=std, marker="o", ms=4, capsize=4, ls="none",
-                                label=registry.method(m).label)
+                    ax.errorbar([ns[0] + dodge], mean, yerr=std, marker=look[m]["marker"], ms=4, capsize=4, ls="none",
+                                color=look[m]["color"], label=registry.method(m).label)
                 else:
-                    ax.plot(ns, mean, marker="o", ms=3, label=registry.method(m).label)
-                    ax.fill_between(ns, mean - std, mean + std, alpha=0.15)
+                    ax.plot(ns, mean, ms=3, label=registry.method(m).label, **look[m])
+                    ax.fill_between(ns, mean - std, mean + std, alpha=0.15, color=look[m]["color"])
             ax.axhline(1.0, color="k", lw=1.2, label="demonstrator")
             ax.axhline(ref["paper_expert_ratio"], color="grey", ls="--", lw=1, label="paper's expert")
             ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'})", fontsize=10)
