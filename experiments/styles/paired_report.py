@@ -27,6 +27,17 @@ def read_rows(path: Path) -> list[dict]:
     return [{**r, "n": int(r["n"]), "seed": int(r["seed"]), "ratio": float(r["ratio"])} for r in rows]
 
 
+def read_all(paths: list[Path]) -> list[dict]:
+    """The pooled rows of several ``styles.csv`` files; ValueError naming the first bad one."""
+    rows = []
+    for p in paths:
+        try:
+            rows += read_rows(p)
+        except OSError as e:
+            raise ValueError(str(e)) from None
+    return rows
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.styles.paired_report",
                                      description="Paired differences by seed of the styles learners, from styles.csv files.")
@@ -39,13 +50,11 @@ def main(argv: list[str]) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    rows = []
-    for p in args.csv:
-        try:
-            rows += read_rows(p)
-        except (OSError, ValueError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
+    try:
+        rows = read_all(args.csv)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print("\n".join(paired_section(rows, pairs)) or "no (setting, style, n) has both learners of a compared pair on a common seed")
     return 0
 

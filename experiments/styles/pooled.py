@@ -21,7 +21,7 @@ import numpy as np
 
 from experiments import registry
 from experiments.output import diagnostic_report, markdown_table
-from experiments.styles.paired_report import read_rows
+from experiments.styles.paired_report import read_all
 
 
 def common_cases(rows: list[dict]) -> tuple[list[dict], list[str]]:
@@ -83,13 +83,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds")
     ap.add_argument("--output", default=None, help="write the tables to this markdown file")
     args = ap.parse_args(argv)
-    rows = []
-    for p in args.csv:
-        try:
-            rows += read_rows(p)
-        except (OSError, ValueError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 2
+    try:
+        rows = read_all(args.csv)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     unknown = sorted({r["method"] for r in rows} - set(registry.METHODS))
     if unknown:
         print(f"error: unknown method(s) {', '.join(unknown)} in the files", file=sys.stderr)
