@@ -476,7 +476,13 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
     summary = summarise(rows)
     settings = list(dict.fromkeys(r["setting"] for r in refs))
     styles = list(dict.fromkeys(r["style"] for r in refs))
-    fig, axes = plt.subplots(len(settings), len(styles), figsize=(4.2 * len(styles), 3.4 * len(settings)),
+    ncol = 6 if len(styles) >= 3 else 3 if len(styles) == 2 else 2
+    legend_rows = -(-(len({r["method"] for r in rows}) + 2) // ncol)  # the methods, the demonstrator, the paper's expert
+    # at least 5.6 inches wide, for the legend's two columns under one style's panel (labels up to
+    # "LPAL with the complete expert policy"), and taller by the legend rows beyond two
+    legend_inches = 0.238 * legend_rows
+    height = 3.4 * len(settings) + 0.238 * max(0, legend_rows - 2)
+    fig, axes = plt.subplots(len(settings), len(styles), figsize=(max(4.2 * len(styles), 5.6), height),
                              squeeze=False, sharey=True)
     for i, setting in enumerate(settings):
         for j, style in enumerate(styles):
@@ -514,10 +520,8 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
             ax.grid(alpha=0.3)
     # one legend below the panels, where it hides no line (every panel has the same entries)
     handles, labels = axes[0][0].get_legend_handles_labels()
-    ncol = 6 if len(styles) >= 3 else 3 if len(styles) == 2 else 2
-    legend_rows = -(-len(labels) // ncol)
     fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.07 * legend_rows / len(settings), 1, 1))
+    fig.tight_layout(rect=(0, legend_inches / height, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
