@@ -135,3 +135,25 @@ def test_figure_draws_lpal_on_a_generaliser_dashed_in_the_generalisers_colour():
             "knn-euclidean", "soft-local-homomorphism", "maximum-entropy", "regression", "complete-policy"]
     looks = _line_looks(many)
     assert len({looks[m]["color"] for m in many}) == len(many)  # tab20 beyond ten families
+
+
+def test_one_style_figure_is_wide_enough_for_its_legend_and_grows_with_its_rows():
+    import io
+
+    import matplotlib.image
+
+    from experiments.styles.reproduce import _figure
+
+    def row(method, n):
+        return {"setting": "mujoco", "style": "cautious", "method": method, "n": n, "seed": 0, "ratio": 0.5,
+                "value": 1.0, "demonstrator_value": 2.0, "feature_distance": 1.0, "learn_seconds": 1.0,
+                "learn_cpu_seconds": 1.0, "finish_rate": 1.0, "fit_p_value": float("nan"), "trust_warnings": 0,
+                "race_warnings": 0, "trust_reasons": ""}
+
+    refs = [{"setting": "mujoco", "style": "cautious", "paper_expert_ratio": 0.6}]
+    few = matplotlib.image.imread(io.BytesIO(_figure([row("mmp", 1)], refs)))
+    many_methods = ["lpal", "bootstrapped-lpal", "knn", "lpal+knn", "knn-euclidean", "lpal+knn-euclidean",
+                    "soft-local-homomorphism", "maximum-entropy", "regression", "complete-policy"]
+    many = matplotlib.image.imread(io.BytesIO(_figure([row(m, 1) for m in many_methods], refs)))
+    assert few.shape[1] == many.shape[1] == round(5.6 * 110)  # 5.6 inches at the figure's 110 dpi
+    assert many.shape[0] > few.shape[0]  # 12 legend entries in 2 columns: 6 rows, 4 more than 2
