@@ -25,6 +25,15 @@ def test_only_the_cases_every_method_ran_are_compared():
     assert "| Manhattan k-NN | 0.600 | 1 / 2 |" in text
 
 
+def test_each_setting_needs_only_its_own_methods():
+    rows = [_row("mmp", 0, 0.5), _row("knn", 0, 0.25)]
+    rows += [{**_row("lpal", 0, 0.75), "setting": "mujoco"}]
+    text = pooled_tables(rows)
+    assert "### mujoco" in text and "### racetrack" in text
+    mujoco = text.split("### mujoco")[1].split("### racetrack")[0]
+    assert "| Monte Carlo LPAL | 0.750 | 0 / 1 |" in mujoco and "Monte Carlo MMP" not in mujoco
+
+
 def test_a_duplicated_case_keeps_its_first_row_and_n_filters():
     rows = [_row("mmp", 0, 0.5), _row("mmp", 0, 0.9), _row("mmp", 0, 0.1, n=5)]
     assert "| Monte Carlo MMP | 0.500 | 0.100 | 0 / 2 |" in pooled_tables(rows)

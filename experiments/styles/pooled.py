@@ -1,9 +1,10 @@
 """Every method of several ``styles.csv`` files side by side, on the cases they share.
 
-``python -m experiments.styles.pooled A.csv B.csv [...] [--n 1 5 10] [--output FILE]``: pools
-the run rows of the files (for example one reproduction of the generalisers and the committed
-ones of the MMP and MaxEnt learners) and keeps only the (setting, style, n, seed) cases that
-every method in them ran, so each column compares the methods on the same demonstrations.
+``python -m experiments.styles.pooled A.csv B.csv [...] [--seeds ...] [--n ...] [--output FILE]``:
+pools the run rows of the files (for example one reproduction of the generalisers and the
+committed ones of the MMP and MaxEnt learners) and keeps only the (setting, style, n, seed)
+cases that every method of that setting ran, so each column compares the methods on the same
+demonstrations.
 Per setting, one row per method and one column per (style, n): the mean ratio of the learned
 policy's true style return to the demonstrator's over that column's shared seeds (their number
 in brackets; ``--seeds`` keeps only some), then how many of the method's runs the trust column
@@ -25,16 +26,20 @@ from experiments.styles.paired_report import read_all
 
 
 def common_cases(rows: list[dict]) -> tuple[list[dict], list[str]]:
-    """The rows of the (setting, style, n, seed) cases every method of ``rows`` has, and the
-    methods in the registry's order. A method appearing twice for one case keeps its first row."""
+    """The rows of the (setting, style, n, seed) cases that every method of their setting has,
+    and the methods in the registry's order. A method appearing twice for one case keeps its
+    first row."""
     methods = [m for m in registry.METHODS if any(r["method"] == m for r in rows)]
+    of_setting: dict[str, set[str]] = {}
+    for r in rows:
+        of_setting.setdefault(r["setting"], set()).add(r["method"])
     first: dict[tuple, dict] = {}
     for r in rows:
         first.setdefault((r["setting"], r["style"], r["n"], r["seed"], r["method"]), r)
     by_case: dict[tuple, set[str]] = {}
     for (setting, style, n, seed, m) in first:
         by_case.setdefault((setting, style, n, seed), set()).add(m)
-    shared = {case for case, present in by_case.items() if present >= set(methods)}
+    shared = {case for case, present in by_case.items() if present >= of_setting[case[0]]}
     return [r for key, r in first.items() if key[:4] in shared], methods
 
 
@@ -61,7 +66,7 @@ def pooled_tables(rows: list[dict], n_values: list[int] | None = None, seeds: li
         columns = sorted({(r["style"], r["n"]) for r in here})
         seeds_of = {c: sorted({r["seed"] for r in here if (r["style"], r["n"]) == c}) for c in columns}
         body = []
-        for m in methods:
+        for m in [m for m in methods if any(r["method"] == m for r in here)]:
             cells = []
             for style, n in columns:
                 ratios = [r["ratio"] for r in here if r["method"] == m and r["style"] == style and r["n"] == n]
