@@ -60,3 +60,7 @@ def test_cli_writes_the_file_and_rejects_bad_input(tmp_path, capsys):
     assert "unknown method(s) no-such-learner" in capsys.readouterr().err
     assert main([str(good), "--output", str(good / "x.md")]) == 2  # a file is not a directory
     assert "cannot write" in capsys.readouterr().err
+    garbled = tmp_path / "garbled.csv"
+    garbled.write_text(csv_text([{**_row("mmp", 0, 0.5), "trust_warnings": "lots"}], FIELDS, header="test"))
+    assert main([str(garbled)]) == 2
+    assert "trust_warnings value in the files is not a count" in capsys.readouterr().err

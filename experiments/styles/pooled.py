@@ -23,6 +23,7 @@ import numpy as np
 from experiments import registry
 from experiments.output import diagnostic_report, markdown_table
 from experiments.styles.paired_report import read_all
+from experiments.styles.reproduce import is_flagged
 
 
 def common_cases(rows: list[dict]) -> tuple[list[dict], list[str]]:
@@ -41,13 +42,6 @@ def common_cases(rows: list[dict]) -> tuple[list[dict], list[str]]:
         by_case.setdefault((setting, style, n, seed), set()).add(m)
     shared = {case for case, present in by_case.items() if present >= of_setting[case[0]]}
     return [r for key, r in first.items() if key[:4] in shared], methods
-
-
-def _flagged(r: dict) -> bool:
-    try:
-        return int(float(r.get("trust_warnings") or 0)) > 0
-    except ValueError:
-        return False
 
 
 def pooled_tables(rows: list[dict], n_values: list[int] | None = None, seeds: list[int] | None = None) -> str:
@@ -72,7 +66,7 @@ def pooled_tables(rows: list[dict], n_values: list[int] | None = None, seeds: li
                 ratios = [r["ratio"] for r in here if r["method"] == m and r["style"] == style and r["n"] == n]
                 cells.append(f"{np.mean(ratios):.3f}" if ratios else "")
             mine = [r for r in here if r["method"] == m]
-            body.append([registry.METHODS[m].label, *cells, f"{sum(map(_flagged, mine))} / {len(mine)}"])
+            body.append([registry.METHODS[m].label, *cells, f"{sum(map(is_flagged, mine))} / {len(mine)}"])
         seeds = sorted({r["seed"] for r in here})
         out.append(f"### {setting} (seeds {', '.join(map(str, seeds))}; mean ratio to the demonstrator over the "
                    f"seeds in each column's brackets)\n\n"
@@ -98,8 +92,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: unknown method(s) {', '.join(unknown)} in the files", file=sys.stderr)
         return 2
     try:
+        tables = pooled_tables(rows, args.n, args.seeds)
+    except ValueError as e:  # a trust_warnings field that is not a number
+        print(f"error: a trust_warnings value in the files is not a count: {e}", file=sys.stderr)
+        return 2
+    try:
         diagnostic_report("experiments.styles.pooled", "Every styles method on the cases they share", __doc__,
-                          pooled_tables(rows, args.n, args.seeds), argv, args.output)
+                          tables, argv, args.output)
     except OSError as e:
         print(f"error: cannot write {args.output}: {e}", file=sys.stderr)
         return 2

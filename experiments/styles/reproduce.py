@@ -270,10 +270,11 @@ def summarise(rows: list[dict]) -> dict:
     return {k: (float(np.mean([r["ratio"] for r in v])), float(np.std([r["ratio"] for r in v])),
                 float(np.mean([r["feature_distance"] for r in v])), float(np.mean([r["learn_seconds"] for r in v])),
                 len(v), float(np.mean([r.get("learn_cpu_seconds", np.nan) for r in v])),
-                sum(_flagged(r) for r in v), sum(_finishes_none(r) for r in v)) for k, v in out.items()}
+                sum(is_flagged(r) for r in v), sum(_finishes_none(r) for r in v)) for k, v in out.items()}
 
 
-def _flagged(row: dict) -> bool:
+def is_flagged(row: dict) -> bool:
+    """Whether the trust column warns about this run (a count of warnings, from a run or a CSV)."""
     return float(row.get("trust_warnings") or 0) > 0
 
 
@@ -353,9 +354,9 @@ def trust_claims(rows: list[dict], refs: list[dict]) -> list[str]:
                 continue
             none = [r for r in mine if _finishes_none(r)]
             line = (f"* {setting}, {registry.method(method).label}: the trust column flags "
-                    f"{sum(map(_flagged, mine))} of {len(mine)} runs")
+                    f"{sum(map(is_flagged, mine))} of {len(mine)} runs")
             if setting == "mujoco":
-                line += (f"; {len(none)} finish none of their MuJoCo episodes, {sum(map(_flagged, none))} of them "
+                line += (f"; {len(none)} finish none of their MuJoCo episodes, {sum(map(is_flagged, none))} of them "
                          "flagged")
             else:
                 fit = [r for r in mine if float(r.get("race_warnings") or 0) > 0]
@@ -476,12 +477,14 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
     summary = summarise(rows)
     settings = list(dict.fromkeys(r["setting"] for r in refs))
     styles = list(dict.fromkeys(r["style"] for r in refs))
+    # one look per method for the whole figure: a panel that lacks a method keeps the legend's colours
+    look = _line_looks(list(dict.fromkeys(r["method"] for r in rows)))
     ncol = 6 if len(styles) >= 3 else 3 if len(styles) == 2 else 2
-    legend_rows = -(-(len({r["method"] for r in rows}) + 2) // ncol)  # the methods, the demonstrator, the paper's expert
+    legend_rows = -(-(len(look) + 2) // ncol)  # the methods, the demonstrator, the paper's expert
     # at least 5.6 inches wide, for the legend's two columns under one style's panel (labels up to
     # "LPAL with the complete expert policy"), and taller by the legend rows beyond two
-    legend_inches = 0.238 * legend_rows
-    height = 3.4 * len(settings) + 0.238 * max(0, legend_rows - 2)
+    row_inches = 0.238
+    height = 3.4 * len(settings) + row_inches * max(0, legend_rows - 2)
     fig, axes = plt.subplots(len(settings), len(styles), figsize=(max(4.2 * len(styles), 5.6), height),
                              squeeze=False, sharey=True)
     for i, setting in enumerate(settings):
@@ -494,7 +497,6 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
                              fontsize=10)
                 continue
             methods = list(dict.fromkeys(k[2] for k in keys))
-            look = _line_looks(methods)
             for mi, m in enumerate(methods):
                 ns = sorted(k[3] for k in keys if k[2] == m)
                 mean = np.array([summary[(setting, style, m, n)][0] for n in ns])
@@ -521,7 +523,7 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
     # one legend below the panels, where it hides no line (every panel has the same entries)
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, legend_inches / height, 1, 1))
+    fig.tight_layout(rect=(0, row_inches * legend_rows / height, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
