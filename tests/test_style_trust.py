@@ -76,3 +76,60 @@ def test_style_race_flags_a_table_that_finishes_no_episode(tmp_path, monkeypatch
     assert "trust_warnings" not in res["demonstrator"]
     learned_row = next(line for line in out.splitlines() if "learned:" in line)
     assert learned_row.rstrip(" │|").endswith("no")
+
+
+def test_feature_check_flags_episodes_further_from_the_demonstrations_than_the_demonstrator_drives():
+    from experiments.mujoco.job import feature_check
+
+    rng = np.random.default_rng(0)
+    demonstrations = rng.normal(0.0, 1.0, size=(1, 6))
+    demonstrator = rng.normal(0.0, 1.0, size=(20, 6))
+    alike = rng.normal(0.0, 1.0, size=(20, 6))  # the demonstrator's own distribution
+    assert feature_check(alike, demonstrator, demonstrations) == []
+    unlike = alike + np.array([4.0, 0, 0, 0, 0, 0])  # a systematic shift of one feature
+    (reason,) = feature_check(unlike, demonstrator, demonstrations)
+    assert "drives unlike the demonstrations" in reason and "episode noise" in reason
+    # closer to the demonstrations than the demonstrator's own episodes: nothing to warn about
+    assert feature_check(np.repeat(demonstrations, 20, axis=0), demonstrator, demonstrations) == []
+    assert feature_check(unlike[:1], demonstrator[:1], demonstrations) == []  # no spread to judge noise by
+
+
+def test_feature_check_names_feature_vectors_of_different_lengths():
+    import pytest
+
+    from experiments.mujoco.job import feature_check
+
+    with pytest.raises(ValueError, match="different lengths: 3, 4 and 3"):
+        feature_check(np.zeros((2, 3)), np.zeros((2, 4)), np.zeros((1, 3)))
+
+
+def test_race_flags_judge_the_style_by_features_when_the_track_reward_cannot():
+    from experiments.mujoco.style_race import race_flags
+
+    def ep(steps, phi):
+        e = _episode(steps, True)
+        e.phi = np.asarray(phi, dtype=float)
+        return e
+
+    demonstrator = [ep(30 + i % 3, [10.0 + 0.1 * (i % 3), 1.0]) for i in range(10)]
+    demos = [ep(31, [10.1, 1.0])]
+    # the same track reward per step, finishing every episode, but spending its steps unlike them
+    unlike = [ep(30 + i % 3, [2.0 + 0.1 * (i % 3), 9.0]) for i in range(10)]
+    features = lambda episodes: np.stack([e.phi for e in episodes])
+    assert race_flags(unlike, demonstrator, demos, gamma=0.99) == []  # the track's checks see nothing
+    (reason,) = race_flags(unlike, demonstrator, demos, gamma=0.99, features=features)
+    assert "drives unlike the demonstrations" in reason
+    alike = [ep(30 + i % 3, [10.0 + 0.1 * ((i + 1) % 3), 1.0]) for i in range(10)]
+    assert race_flags(alike, demonstrator, demos, gamma=0.99, features=features) == []
+    # a demonstration that is not a whole finished episode is not a reference for whole episodes
+    cut = [ep(12, [4.0, 0.5])]
+    cut[0].finished = False
+    assert race_flags(unlike, demonstrator, cut, gamma=0.99, features=features) == []
+
+
+def test_race_check_names_the_demonstrator_and_the_track_reward_in_a_style_race():
+    from experiments.mujoco.job import race_check
+
+    (reason,) = race_check({"finish_rate": 1.0, "reward_per_step": 10.0}, {"finish_rate": 1.0, "reward_per_step": 11.3},
+                           reference="demonstrator", reward="track reward")
+    assert reason == "it earns 10.00 track reward per step, below 95% of the demonstrator's 11.30"

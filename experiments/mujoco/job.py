@@ -324,15 +324,16 @@ RACE_FINISH_RATE = 0.99
 RACE_REWARD_SHARE = 0.95
 
 
-def race_check(learned: dict, expert: dict) -> list[str]:
-    """Why a learned table's MuJoCo run is not to be trusted, measured against the expert's."""
+def race_check(learned: dict, expert: dict, *, reference: str = "expert", reward: str = "reward") -> list[str]:
+    """Why a learned table's MuJoCo run is not to be trusted, measured against the expert's
+    (``reference`` names whose figures ``expert`` holds, ``reward`` which reward per step it is)."""
     out = []
     if learned["finish_rate"] < RACE_FINISH_RATE <= expert["finish_rate"]:
         out.append(f"the learned table finishes {learned['finish_rate']:.0%} of its MuJoCo episodes, "
-                   f"the expert {expert['finish_rate']:.0%}")
+                   f"the {reference} {expert['finish_rate']:.0%}")
     if learned["reward_per_step"] < RACE_REWARD_SHARE * expert["reward_per_step"]:
-        out.append(f"it earns {learned['reward_per_step']:.2f} reward per step, below {RACE_REWARD_SHARE:.0%} of "
-                   f"the expert's {expert['reward_per_step']:.2f}")
+        out.append(f"it earns {learned['reward_per_step']:.2f} {reward} per step, below {RACE_REWARD_SHARE:.0%} of "
+                   f"the {reference}'s {expert['reward_per_step']:.2f}")
     return out
 
 
@@ -361,6 +362,32 @@ def demonstration_check(episodes: list, demonstrations: list) -> list[str]:
         return []
     return [f"it earns {learned:.2f} reward per step, below the {shown:.2f} of its {len(demonstrations)} "
             f"demonstration(s) by more than the episode noise ({tolerance:.2f})"]
+
+
+def feature_check(learned: np.ndarray, demonstrator: np.ndarray, demonstrations: np.ndarray) -> list[str]:
+    """Why a learned table's MuJoCo run is not to be trusted, judged by behaviour alone: its
+    episodes' feature vectors (n, k) lie further from the demonstrations' mean than the
+    demonstrator's own episodes do, beyond episode noise (``RACE_NOISE_Z`` standard errors of the
+    difference of the mean distances). Eq. 3 bounds the value gap under any reward on these
+    features by the feature distance, so this needs no reward. Empty with one episode on each
+    side (no spread to tell a shortfall from noise)."""
+    learned, demonstrator, demonstrations = (np.atleast_2d(np.asarray(x, dtype=float))
+                                             for x in (learned, demonstrator, demonstrations))
+    if learned.shape[1] != demonstrator.shape[1] or learned.shape[1] != demonstrations.shape[1]:
+        raise ValueError(f"feature vectors of different lengths: {learned.shape[1]}, {demonstrator.shape[1]} "
+                         f"and {demonstrations.shape[1]}")
+    if demonstrations.shape[0] == 0 or learned.shape[0] + demonstrator.shape[0] <= 2:
+        return []
+    centre = demonstrations.mean(axis=0)
+    far, near = (np.linalg.norm(x - centre, axis=1) for x in (learned, demonstrator))
+    residuals = np.concatenate([x - x.mean() for x in (far, near)])
+    spread = float(np.sqrt(np.sum(residuals ** 2) / (residuals.size - 2)))
+    tolerance = RACE_NOISE_Z * spread * float(np.sqrt(1.0 / far.size + 1.0 / near.size))
+    if far.mean() <= near.mean() + tolerance:
+        return []
+    return [f"it drives unlike the demonstrations: its episodes' features lie {far.mean():.1f} from theirs on "
+            f"average, the demonstrator's own episodes {near.mean():.1f}, further by more than the episode noise "
+            f"({tolerance:.1f})"]
 
 
 def _estimate(cfg: RaceConfig, env, stages: Stages):

@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -40,11 +40,11 @@ from experiments import registry
 from abstraction.evaluation import measure_episodes
 from experiments.mujoco.job import (
     COMPARED, PolicyRun, RaceConfig, Stages, _Counting, _estimate, _learn, _load_demonstrations,
-    demonstration_check, drive_or_replay, race_check,
+    demonstration_check, drive_or_replay, feature_check, race_check,
 )
 from experiments.output import atomic_write_text, stamp
 from experiments.registry import Context, method as find_method
-from experiments.styles.demonstrator import continuous_env, style_domain, style_plan, style_scores
+from experiments.styles.demonstrator import continuous_env, episode_features, style_domain, style_plan, style_scores
 from learning.domains.racetrack import TRUE_WEIGHTS
 from learning.domains.racetrack_features import state_action_features
 from learning.domains.racetrack_styles import load_style
@@ -112,10 +112,11 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
             raise
         with stages.stage("score under the style", len(runs)) as st:
             _score(results, runs, disc, domain, cfg.gamma, st)
+        features = style_features(disc, domain, gamma=cfg.gamma)
         for run in runs:  # the race's own checks, as apprentice race makes them, against the demonstrator
             if run.learning is not None and "trust_warnings" in run.learning:
                 results[run.slot]["trust_warnings"] = run.learning["trust_warnings"] + race_flags(
-                    run.episodes, runs[0].episodes, shown.trajectories, gamma=cfg.gamma)
+                    run.episodes, runs[0].episodes, shown.trajectories, gamma=cfg.gamma, features=features)
     if cfg.compare and chosen.key == COMPARED:
         results[COMPARED] = results["learned"]
     env.close()
@@ -164,14 +165,31 @@ def _score(results: dict, runs: list[PolicyRun], disc, domain, gamma: float, sta
         stage.advance()
 
 
-def race_flags(episodes: list, demonstrator_episodes: list, demonstrations: list, *, gamma: float) -> list[str]:
+def race_flags(episodes: list, demonstrator_episodes: list, demonstrations: list, *, gamma: float,
+               features: Callable[[list], np.ndarray] | None = None) -> list[str]:
     """Why a learned table's MuJoCo episodes are not to be trusted, by the checks of ``apprentice
     race`` with the style's demonstrator in the expert's place: ``race_check`` against the
     demonstrator's own race episodes (it finishes fewer, or earns under 95 % of its track reward
-    per step) and ``demonstration_check`` against the continuous demonstrations it learned from."""
+    per step) and ``demonstration_check`` against the continuous demonstrations it learned from;
+    with ``features`` (episodes -> (n, k) feature vectors, e.g. the style's rich basis) also
+    ``feature_check``: it drives further from the demonstrations than the demonstrator does.
+    The track reward is not the style's, so only ``feature_check`` judges the style itself; like
+    ``demonstration_check`` it needs every demonstration to be a whole episode that finished."""
     learned, ref = ({"finish_rate": m.finish_rate, "reward_per_step": m.reward_per_step}
                     for m in (measure_episodes(ts, gamma=gamma) for ts in (episodes, demonstrator_episodes)))
-    return race_check(learned, ref) + demonstration_check(episodes, demonstrations)
+    out = race_check(learned, ref, reference="demonstrator", reward="track reward")
+    out += demonstration_check(episodes, demonstrations)
+    if features is not None and episodes and demonstrations and all(t.finished for t in demonstrations):
+        out += feature_check(features(episodes), features(demonstrator_episodes), features(demonstrations))
+    return out
+
+
+def style_features(discretizer, domain, *, gamma: float) -> Callable[[list], np.ndarray]:
+    """MuJoCo episodes -> (n, k) their discounted realised features on ``domain``'s rich basis
+    (``experiments.styles.demonstrator.episode_features``), for ``race_flags``."""
+    table = state_action_features(domain.states)
+    return lambda trajectories: episode_features(trajectories, discretizer, domain.states, gamma=gamma,
+                                                 sa_features=table)[0]
 
 
 def style_summary_table(results: dict[str, Any]):
@@ -199,4 +217,4 @@ def style_summary_table(results: dict[str, Any]):
     return t
 
 
-__all__ = ["DEMONSTRATORS", "race_flags", "run_style_race", "style_summary_table"]
+__all__ = ["DEMONSTRATORS", "race_flags", "run_style_race", "style_features", "style_summary_table"]

@@ -200,7 +200,7 @@ def _racetrack(args, style, ns):
 def _mujoco(args, style, ns):
     import abstraction
     import sim
-    from experiments.mujoco.style_race import _demonstrator_controller, race_flags
+    from experiments.mujoco.style_race import _demonstrator_controller, race_flags, style_features
     from experiments.styles.demonstrator import continuous_env, drive_style, style_domain, style_plan, style_scores
     from learning.domains.racetrack import TRUE_WEIGHTS
     from learning.domains.racetrack_features import state_action_features
@@ -212,6 +212,7 @@ def _mujoco(args, style, ns):
     dom = style_domain(report.domain, style)
     plan = style_plan(dom)
     table = state_action_features(dom.states)
+    features = style_features(disc, dom, gamma=dom.mdp.gamma)
 
     def race(policy, stochastic=False):
         ctl = abstraction.TablePolicy(policy, disc, mode="sample" if stochastic else "greedy")
@@ -239,7 +240,7 @@ def _mujoco(args, style, ns):
                                                      race_trust=True)
                 trajs = race(policy, _stochastic(method))
                 sc = score(trajs)
-                flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma)
+                flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma, features=features)
                 rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
                              "ratio": sc.value / demonstrator.value, "value": sc.value,
                              "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
