@@ -76,6 +76,8 @@ def test_style_race_flags_a_table_that_finishes_no_episode(tmp_path, monkeypatch
     assert "trust_warnings" not in res["demonstrator"]
     learned_row = next(line for line in out.splitlines() if "learned:" in line)
     assert learned_row.rstrip(" │|").endswith("no")
+    assert "WARNING, the learned reward is not to be trusted" in out  # the caption says why
+    assert "finishes 0% of its" in " ".join(out.split())
 
 
 def test_feature_check_flags_episodes_further_from_the_demonstrations_than_the_demonstrator_drives():

@@ -42,6 +42,7 @@ from experiments.mujoco.job import (
     COMPARED, PolicyRun, RaceConfig, Stages, _Counting, _estimate, _learn, _load_demonstrations,
     demonstration_check, drive_or_replay, feature_check, race_check,
 )
+from experiments.mujoco.summary import trust_notes
 from experiments.output import atomic_write_text, stamp
 from experiments.registry import Context, method as find_method
 from experiments.styles.demonstrator import continuous_env, episode_features, style_domain, style_plan, style_scores
@@ -179,7 +180,8 @@ def race_flags(episodes: list, demonstrator_episodes: list, demonstrations: list
                     for m in (measure_episodes(ts, gamma=gamma) for ts in (episodes, demonstrator_episodes)))
     out = race_check(learned, ref, reference="demonstrator", reward="track reward")
     out += demonstration_check(episodes, demonstrations)
-    if features is not None and episodes and demonstrations and all(t.finished for t in demonstrations):
+    if (features is not None and episodes and demonstrator_episodes and demonstrations
+            and all(t.finished for t in demonstrations)):
         out += feature_check(features(episodes), features(demonstrator_episodes), features(demonstrations))
     return out
 
@@ -214,6 +216,9 @@ def style_summary_table(results: dict[str, Any]):
                   f"{r['wall_contacts_per_step']:.3f}", f"{r['finish_rate']:.0%}",
                   f"{r['learn_seconds']:.1f}" if "learn_seconds" in r else "",
                   ("no" if r.get("trust_warnings") else "yes") if "learn_seconds" in r else "")
+    notes = trust_notes(results, SLOTS)
+    if notes:
+        t.caption = notes
     return t
 
 

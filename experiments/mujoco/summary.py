@@ -42,10 +42,10 @@ def summary_title(results: dict[str, Any]) -> str:
             f"{model['holdout_tv_floor_estimate_mean']:.3f})")
 
 
-def trust_notes(results: dict[str, Any]) -> str | None:
-    """The learners whose reward is not to be trusted, and why (None when all are)."""
+def trust_notes(results: dict[str, Any], slots=ROWS[1:]) -> str | None:
+    """The learners (of ``slots``) whose reward is not to be trusted, and why (None when all are)."""
     notes = [f"{results[slot].get('method', slot)}: " + "; ".join(results[slot]["trust_warnings"])
-             for slot in ROWS[1:] if results.get(slot, {}).get("trust_warnings")]
+             for slot in slots if results.get(slot, {}).get("trust_warnings")]
     return "WARNING, the learned reward is not to be trusted: " + " | ".join(notes) if notes else None
 
 
