@@ -27,7 +27,7 @@ def test_race_flags_name_a_table_that_never_finishes_and_pass_one_that_drives_li
     stuck = [_episode(200, False, per_step=0.0) for _ in range(10)]
     reasons = race_flags(stuck, demonstrator, demos, gamma=0.99)
     assert any("finishes 0% of its MuJoCo episodes" in r for r in reasons)
-    assert any("below the" in r and "demonstration(s)" in r for r in reasons)  # demonstration_check's reason
+    assert any("track reward per step, below the" in r and "demonstration(s)" in r for r in reasons)  # demonstration_check
     assert race_flags([_episode(30 + i % 3, True) for i in range(10)], demonstrator, demos, gamma=0.99) == []
 
 

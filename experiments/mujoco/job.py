@@ -342,7 +342,7 @@ def race_check(learned: dict, expert: dict, *, reference: str = "expert", reward
 RACE_NOISE_Z = 2.0
 
 
-def demonstration_check(episodes: list, demonstrations: list) -> list[str]:
+def demonstration_check(episodes: list, demonstrations: list, *, reward: str = "reward") -> list[str]:
     """Why a learned table's MuJoCo run is not to be trusted, measured against the demonstrations
     themselves: it earns less per step than they did, beyond episode noise (two standard errors
     of the difference, from the per-episode spread of both). Only when every demonstration is a
@@ -360,7 +360,7 @@ def demonstration_check(episodes: list, demonstrations: list) -> list[str]:
                       for ts in (episodes, demonstrations))
     if learned >= shown - tolerance:
         return []
-    return [f"it earns {learned:.2f} reward per step, below the {shown:.2f} of its {len(demonstrations)} "
+    return [f"it earns {learned:.2f} {reward} per step, below the {shown:.2f} of its {len(demonstrations)} "
             f"demonstration(s) by more than the episode noise ({tolerance:.2f})"]
 
 

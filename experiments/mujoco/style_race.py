@@ -179,7 +179,7 @@ def race_flags(episodes: list, demonstrator_episodes: list, demonstrations: list
     learned, ref = ({"finish_rate": m.finish_rate, "reward_per_step": m.reward_per_step}
                     for m in (measure_episodes(ts, gamma=gamma) for ts in (episodes, demonstrator_episodes)))
     out = race_check(learned, ref, reference="demonstrator", reward="track reward")
-    out += demonstration_check(episodes, demonstrations)
+    out += demonstration_check(episodes, demonstrations, reward="track reward")
     if (features is not None and episodes and demonstrator_episodes and demonstrations
             and all(t.finished for t in demonstrations)):
         out += feature_check(features(episodes), features(demonstrator_episodes), features(demonstrations))
