@@ -135,3 +135,23 @@ def test_race_check_names_the_demonstrator_and_the_track_reward_in_a_style_race(
     (reason,) = race_check({"finish_rate": 1.0, "reward_per_step": 10.0}, {"finish_rate": 1.0, "reward_per_step": 11.3},
                            reference="demonstrator", reward="track reward")
     assert reason == "it earns 10.00 track reward per step, below 95% of the demonstrator's 11.30"
+
+
+def test_feature_calibration_writes_a_row_per_style(tmp_path, monkeypatch, capsys):
+    from experiments.styles import feature_calibration
+    from learning.domains.racetrack_styles import style_names
+
+    monkeypatch.setenv("APPRENTICE_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "calibration.md"
+    assert feature_calibration.main(["--track", "tiny", "--samples", "3", "--seeds", "1", "--episodes", "3",
+                                     "--output", str(out)]) == 0
+    text = out.read_text()
+    assert text.startswith("# The race's feature check on policies that drive the style")
+    assert "python -m experiments.styles.feature_calibration --track tiny" in text
+    for name in style_names():
+        assert any(line.startswith(f"| {name} | ") and line.count("/ 1") == 2 for line in text.splitlines())
+    (tmp_path / "a-file").write_text("")
+    unwritable = tmp_path / "a-file" / "x.md"  # a path under a file: no directory can be made there
+    assert feature_calibration.main(["--track", "tiny", "--samples", "3", "--seeds", "1", "--episodes", "3",
+                                     "--output", str(unwritable)]) == 2
+    assert "error: --output" in capsys.readouterr().err
