@@ -84,6 +84,9 @@ def diagnostic_report(module: str, title: str, doc: str, table: str, argv, outpu
     """Print a diagnostic's table; with ``output``, write it with its title, stamp and the
     module docstring's explanation (all but its first two lines)."""
     command = f"python -m {module} " + " ".join(argv if argv is not None else sys.argv[1:])
-    print(table)
-    if output:
+    if output:  # first: a reader of the printout that goes away (`| head`) must not cost the file
         atomic_write_text(output, f"# {title}\n\n{stamp(command.strip())}\n\n{doc.split(chr(10), 2)[2].strip()}\n\n{table}\n")
+    try:
+        print(table, flush=True)
+    except BrokenPipeError:
+        sys.stdout = open(os.devnull, "w")  # nobody reads on; exit quietly

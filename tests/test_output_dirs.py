@@ -40,3 +40,22 @@ def test_figure_bands_stay_in_the_possible_range():
     np.testing.assert_allclose(hi, [1.0, 0.4])
     lo, _ = band(np.array([10.0]), np.array([25.0]), "steps_to_finish")
     assert lo[0] == 0.0
+
+
+def test_a_diagnostic_report_is_written_even_when_its_reader_goes_away(tmp_path, monkeypatch):
+    import sys
+
+    from experiments.output import diagnostic_report
+
+    class GoneReader:
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(sys, "stdout", GoneReader())
+    out = tmp_path / "report.md"
+    diagnostic_report("experiments.x", "A title", "First line.\n\nWhat it is.", "| a |\n|---|\n| 1 |", ["--y"], str(out))
+    text = out.read_text()
+    assert text.startswith("# A title\n") and "`python -m experiments.x --y`" in text and text.endswith("| 1 |\n")
