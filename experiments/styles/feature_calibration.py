@@ -34,7 +34,7 @@ OTHER_EPISODES_SEED = 10_000  # the tracker's own episodes for seed k start at t
 
 
 def calibrate(seeds: int, n: int, episodes: int, *, track: str = "racetrack-1", samples: int = 20) -> list[list[str]]:
-    """One row per style: how often each of the two policies is flagged, and the mean distances."""
+    """One row per style: in how many seeds the feature check flags each of the two policies."""
     import abstraction
     import sim
     from experiments.mujoco.style_race import _demonstrator_controller, race_flags, style_features
