@@ -16,7 +16,7 @@ from pathlib import Path
 
 from sim.files import atomic_write_bytes, atomic_write_text
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "csv_text", "diagnostic_report", "machine_description", "markdown_table",
+__all__ = ["atomic_write_bytes", "atomic_write_text", "csv_text", "diagnostic_report", "diagnostic_report_status", "machine_description", "markdown_table",
            "stamp"]
 
 
@@ -90,3 +90,14 @@ def diagnostic_report(module: str, title: str, doc: str, table: str, argv, outpu
         print(table, flush=True)
     except BrokenPipeError:
         sys.stdout = open(os.devnull, "w")  # nobody reads on; exit quietly
+
+
+def diagnostic_report_status(module: str, title: str, doc: str, table: str, argv, output: str | None) -> int:
+    """:func:`diagnostic_report` for a ``main``: its exit status, 0, or 2 with a one-line error
+    when ``output`` cannot be written."""
+    try:
+        diagnostic_report(module, title, doc, table, argv, output)
+    except OSError as e:
+        print(f"error: cannot write {output}: {e}", file=sys.stderr)
+        return 2
+    return 0

@@ -27,7 +27,7 @@ import sys
 import models
 from experiments.argtypes import positive_int
 from experiments.cli import Terminated, _on_sigterm
-from experiments.output import diagnostic_report, markdown_table
+from experiments.output import diagnostic_report_status, markdown_table
 from experiments.preflight import check_output_file
 
 OTHER_EPISODES_SEED = 10_000  # the tracker's own episodes for seed k start at this + 1000 k
@@ -105,13 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown_table(["style", "the plan as a table: flagged", "the tracker's own episodes: flagged"], rows)
     table += (f"\n\n{args.seeds} seeds x {args.n} demonstration(s), {args.episodes} MuJoCo episodes per policy; "
               "flagged = the feature check names the run (its other checks are not counted here).")
-    try:
-        diagnostic_report("experiments.styles.feature_calibration", "The race's feature check on policies that "
-                          "drive the style", __doc__, table, argv, args.output)
-    except OSError as e:
-        print(f"error: cannot write {args.output}: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return diagnostic_report_status("experiments.styles.feature_calibration", "The race's feature check on policies "
+                                    "that drive the style", __doc__, table, argv, args.output)
 
 
 if __name__ == "__main__":

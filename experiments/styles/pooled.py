@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import registry
-from experiments.output import diagnostic_report, markdown_table
+from experiments.output import diagnostic_report_status, markdown_table
 from experiments.styles.paired_report import read_all
 from experiments.styles.reproduce import is_flagged
 
@@ -96,13 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:  # a trust_warnings field that is not a number
         print(f"error: a trust_warnings value in the files is not a count: {e}", file=sys.stderr)
         return 2
-    try:
-        diagnostic_report("experiments.styles.pooled", "Every styles method on the cases they share", __doc__,
-                          tables, argv, args.output)
-    except OSError as e:
-        print(f"error: cannot write {args.output}: {e}", file=sys.stderr)
-        return 2
-    return 0
+    return diagnostic_report_status("experiments.styles.pooled", "Every styles method on the cases they share",
+                                    __doc__, tables, argv, args.output)
 
 
 if __name__ == "__main__":
