@@ -29,7 +29,7 @@ import numpy as np
 
 import experiments  # noqa: F401  (one BLAS thread, as every apprentice command)
 from experiments import registry
-from experiments.output import diagnostic_report, markdown_table
+from experiments.output import diagnostic_report_status, markdown_table
 
 
 def _learn_both(mdp, demos, ctx, entries, weights) -> list[list]:
@@ -110,9 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     summary = (f"The most probable action moved in some state in {moved}/{len(rows)} runs; the largest share of a "
                f"policy's visits at such states is {max(float(r[7]) for r in rows):.1e}, the largest relative value "
                f"difference {max(float(r[8]) for r in rows):.1e}.")
-    diagnostic_report("experiments.planning_order_ab", "Policy iteration with and without the component order",
-                      __doc__, table + "\n\n" + summary, argv, args.output)
-    return 0
+    return diagnostic_report_status("experiments.planning_order_ab", "Policy iteration with and without the component order",
+                                    __doc__, table + "\n\n" + summary, argv, args.output)
 
 
 if __name__ == "__main__":

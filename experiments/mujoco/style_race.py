@@ -111,9 +111,10 @@ def run_style_race(cfg: RaceConfig, style_name: str, *, demonstrator: str = "tra
             recorder.abort()
             env.close()
             raise
+        table = state_action_features(domain.states)  # one (state, action) feature table for scores and checks
         with stages.stage("score under the style", len(runs)) as st:
-            _score(results, runs, disc, domain, cfg.gamma, st)
-        features = style_features(disc, domain, gamma=cfg.gamma)
+            _score(results, runs, disc, domain, cfg.gamma, st, table)
+        features = style_features(disc, domain, gamma=cfg.gamma, sa_features=table)
         for run in runs:  # the race's own checks, as apprentice race makes them, against the demonstrator
             if run.learning is not None and "trust_warnings" in run.learning:
                 results[run.slot]["trust_warnings"] = run.learning["trust_warnings"] + race_flags(
@@ -144,8 +145,7 @@ def _race_all(cfg: RaceConfig, env, demo_env, ctl, disc, runs: list[PolicyRun], 
             st.advance()
 
 
-def _score(results: dict, runs: list[PolicyRun], disc, domain, gamma: float, stage) -> None:
-    table = state_action_features(domain.states)
+def _score(results: dict, runs: list[PolicyRun], disc, domain, gamma: float, stage, table: np.ndarray) -> None:
     scores = {run.slot: style_scores(run.episodes, disc, domain, gamma=gamma, sa_features=table) for run in runs}
     ref = scores["demonstrator"]
     model_ref = learning.policy_value(domain.mdp, runs[0].policy, domain.weights)
@@ -186,10 +186,12 @@ def race_flags(episodes: list, demonstrator_episodes: list, demonstrations: list
     return out
 
 
-def style_features(discretizer, domain, *, gamma: float) -> Callable[[list], np.ndarray]:
+def style_features(discretizer, domain, *, gamma: float,
+                   sa_features: np.ndarray | None = None) -> Callable[[list], np.ndarray]:
     """MuJoCo episodes -> (n, k) their discounted realised features on ``domain``'s rich basis
-    (``experiments.styles.demonstrator.episode_features``), for ``race_flags``."""
-    table = state_action_features(domain.states)
+    (``experiments.styles.demonstrator.episode_features``), for ``race_flags``; ``sa_features``
+    is ``state_action_features(domain.states)`` when the caller has it already."""
+    table = state_action_features(domain.states) if sa_features is None else sa_features
     return lambda trajectories: episode_features(trajectories, discretizer, domain.states, gamma=gamma,
                                                  sa_features=table)[0]
 

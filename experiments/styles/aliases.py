@@ -30,7 +30,7 @@ import numpy as np
 
 import learning
 import models
-from experiments.output import diagnostic_report, markdown_table
+from experiments.output import diagnostic_report_status, markdown_table
 from experiments.paired import paired
 from experiments.styles.basins import _problem, one_demonstration, rows_per_style, style_arguments
 from experiments.styles.demonstrator import style_domain, style_plan
@@ -137,9 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown_table(["style", "seed", "tied (step, action) pairs", "of them aliases",
                             "agreement, Eq. 9", "ratio, Eq. 9", "CPU s", "agreement, aliases free",
                             "ratio, aliases free", "CPU s"], rows)
-    diagnostic_report("experiments.styles.aliases", "Tied demonstrated actions that are aliases (diagnostic)",
-                      __doc__, table + "\n\n" + _summary(rows) + " " + shares, argv, args.output)
-    return 0
+    return diagnostic_report_status("experiments.styles.aliases", "Tied demonstrated actions that are aliases (diagnostic)",
+                                    __doc__, table + "\n\n" + _summary(rows) + " " + shares, argv, args.output)
 
 
 if __name__ == "__main__":

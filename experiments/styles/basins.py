@@ -24,7 +24,7 @@ import numpy as np
 
 import learning
 import models
-from experiments.output import diagnostic_report, markdown_table
+from experiments.output import diagnostic_report_status, markdown_table
 from experiments.styles.demonstrator import style_domain, style_plan
 from experiments.styles.reproduce import DEMO_SEED
 from learning import margin
@@ -114,9 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = rows_per_style(_style_rows, args)
     table = markdown_table(["style", "seed", "start", "rho chosen", "action agreement", "J at rho = 1e-4",
                             "ratio to the demonstrator", "exact plans", "CPU s"], rows)
-    diagnostic_report("experiments.styles.basins", "Bootstrapped MMP's basins on the style rewards (diagnostic)", __doc__,
-                      table, argv, args.output)
-    return 0
+    return diagnostic_report_status("experiments.styles.basins", "Bootstrapped MMP's basins on the style rewards (diagnostic)", __doc__,
+                                    table, argv, args.output)
 
 
 if __name__ == "__main__":

@@ -49,9 +49,11 @@ def pooled_tables(rows: list[dict], n_values: list[int] | None = None, seeds: li
     column's header says over how many seeds."""
     kept, methods = common_cases(rows)
     if n_values:
-        kept = [r for r in kept if r["n"] in set(n_values)]
+        wanted_n = set(n_values)
+        kept = [r for r in kept if r["n"] in wanted_n]
     if seeds is not None:
-        kept = [r for r in kept if r["seed"] in set(seeds)]
+        wanted_seeds = set(seeds)
+        kept = [r for r in kept if r["seed"] in wanted_seeds]
     if not kept:
         return "no (setting, style, n, seed) case has every method of these files"
     out = []

@@ -212,7 +212,7 @@ def _mujoco(args, style, ns):
     dom = style_domain(report.domain, style)
     plan = style_plan(dom)
     table = state_action_features(dom.states)
-    features = style_features(disc, dom, gamma=dom.mdp.gamma)
+    features = style_features(disc, dom, gamma=dom.mdp.gamma, sa_features=table)
 
     def race(policy, stochastic=False):
         ctl = abstraction.TablePolicy(policy, disc, mode="sample" if stochastic else "greedy")

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 import models
-from experiments.output import diagnostic_report, markdown_table
+from experiments.output import diagnostic_report_status, markdown_table
 from experiments.styles.basins import one_demonstration
 from experiments.styles.demonstrator import style_domain, style_plan
 from learning.domains.racetrack import racetrack
@@ -59,9 +59,8 @@ def main(argv: list[str] | None = None) -> int:
             demo = np.asarray(one_demonstration(dom.mdp, plan, seed)[0])
             rows.append([name, str(seed), str(len(demo)), str(tied_steps(dom.mdp, dom.weights, demo))])
     table = markdown_table(["style", "seed", "demonstrated steps", "tied under the true reward"], rows)
-    diagnostic_report("experiments.styles.ties", "Demonstrated actions the style's own reward leaves tied (diagnostic)", __doc__,
-                      table, argv, args.output)
-    return 0
+    return diagnostic_report_status("experiments.styles.ties", "Demonstrated actions the style's own reward leaves tied (diagnostic)", __doc__,
+                                    table, argv, args.output)
 
 
 if __name__ == "__main__":
