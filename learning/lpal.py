@@ -46,11 +46,14 @@ SELECT = ("spread", "solver")
 
 
 def _prefer_columns(n_states: int, n_features: int) -> bool:
-    """The ``"auto"`` choice. Column generation runs about k plans, the full LP's cost grows
-    with S*A: measured (python -m experiments.bench --only learners, "LPAL solvers"), columns
-    win at every size with k <= 4 and from 1024 states with k <= 16; the LP wins on 16x16
-    grids with 16 or more regions and everywhere with k >= 64."""
-    return n_features <= 4 or (n_features <= 16 and n_states >= 1024)
+    """The ``"auto"`` choice. Column generation runs a few plans per feature, the full LP's
+    cost grows with S*A: measured (python -m experiments.bench --only learners, "LPAL
+    solvers"), columns win at every size with k <= 4, from 1024 states with k <= 16, and on
+    racetrack-1 with the 32-feature rich basis (5900 states: 1.5-3 s against 4-10 s for
+    Clarabel, which also stops short, AlmostSolved, on the margin-0 LPs of a generalised
+    policy's own counts); the LP wins on 16x16 grids with 16 or more regions and everywhere
+    with k >= 64."""
+    return n_features <= 4 or (n_features <= 16 and n_states >= 1024) or (n_features <= 32 and n_states >= 4000)
 
 
 def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str = "auto") -> tuple[np.ndarray, float]:

@@ -243,6 +243,15 @@ def test_lpal_column_generation_matches_full_lp(seed):
         assert (feature_expectations(mdp, pi) - vE).min() <= nu_cg + 1e-9
 
 
+def test_lpal_auto_rule_follows_the_measured_sizes():
+    # experiments.bench --only learners, "LPAL solvers": columns win on racetrack-1's rich basis
+    # (5900 states, 32 features), the full LP on small grids and from 64 features
+    from learning.lpal import _prefer_columns
+
+    assert _prefer_columns(5900, 32) and _prefer_columns(5900, 3) and _prefer_columns(1024, 16)
+    assert not _prefer_columns(256, 16) and not _prefer_columns(1024, 32) and not _prefer_columns(5900, 64)
+
+
 def test_lpal_auto_falls_back_to_columns_when_highs_fails(monkeypatch):
     import importlib
 
