@@ -5,7 +5,7 @@ PEERS_VENV ?= .venv-peers
 PEERS_PY := $(PEERS_VENV)/bin/python
 PEERS_STAMP := $(PEERS_VENV)/.installed
 
-.PHONY: run run-style test test-slow bench bench-peers reproduce install clean
+.PHONY: run run-style test test-slow bench bench-peers reproduce reproduce-styles install clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -54,13 +54,39 @@ bench-peers: $(STAMP) $(PEERS_STAMP)
 	done; for p in $$pids; do wait $$p || exit 1; done
 	$(ONE_THREAD) $(PY) -m experiments.peers.compare
 
-# Every committed file of results/, each stamped with its own command.
+# The paper's files of results/, each stamped with its own command.
 reproduce: $(STAMP)
 	$(VENV)/bin/apprentice reproduce table1 --jobs 2
 	$(VENV)/bin/apprentice reproduce table2 --jobs 2
 	$(VENV)/bin/apprentice reproduce fig5 --jobs 2
 	$(VENV)/bin/apprentice reproduce fig7 --diagnose --jobs 2
 	$(VENV)/bin/apprentice reproduce mujoco
+
+# The driving-style files of results/ (issue 17; many hours on 2 cores), each stamped
+# with its own command; results/styles-discussion.md reads them.
+reproduce-styles: $(STAMP)
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 5 --n 1 3 10 --methods bootstrapped-mmp mmp lpal bootstrapped-lpal --jobs 2 --out results/styles-racetrack
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods bootstrapped-mmp mmp --jobs 2 --out results/styles-racetrack-grid
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods bootstrapped-maxent-irl maxent-irl --jobs 2 --out results/styles-maxent-racetrack
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 3 --n 1 5 10 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --jobs 2 --out results/styles-generalisers
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods knn knn-euclidean soft-local-homomorphism maximum-entropy complete-policy --jobs 2 --out results/styles-generalisers-grid
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods lpal bootstrapped-lpal lpal+knn lpal+knn-euclidean lpal+soft-local-homomorphism lpal+maximum-entropy lpal+complete-policy --jobs 2 --out results/styles-lpal-grid
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --styles cautious keep-right --seeds 5 --n 1 --demo-length 40 --methods bootstrapped-mmp mmp --jobs 2 --out results/styles-racetrack-40
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-mmp mmp --episodes 20 --jobs 1 --out results/styles-mujoco
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --jobs 1 --out results/styles-maxent-mujoco
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 5 10 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 1 --out results/styles-mujoco-n5-10
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --episodes 20 --jobs 1 --out results/styles-mujoco-generalisers
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 1 --out results/styles-servo
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --demonstrator servo --jobs 1 --out results/styles-maxent-servo
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --jobs 2
+	$(PY) -m experiments.styles.pooled results/styles-generalisers/styles.csv results/styles-racetrack-grid/styles.csv results/styles-maxent-racetrack/styles.csv --seeds 0 1 2 --n 1 5 10 --output results/styles-pooled-racetrack.md
+	$(PY) -m experiments.styles.pooled results/styles-generalisers-grid/styles.csv results/styles-lpal-grid/styles.csv results/styles-racetrack-grid/styles.csv results/styles-maxent-racetrack/styles.csv --n 1 2 5 10 --output results/styles-pooled-racetrack-grid.md
+	$(PY) -m experiments.styles.pooled results/styles-mujoco-generalisers/styles.csv results/styles-mujoco/styles.csv results/styles-maxent-mujoco/styles.csv --seeds 0 1 2 --n 1 --output results/styles-pooled-mujoco.md
+	$(PY) -m experiments.styles.feature_calibration --seeds 10 --output results/styles-feature-calibration.md
+	$(PY) -m experiments.styles.aliases --seeds 10 --jobs 2 --race --output results/styles-aliases.md
+	$(PY) -m experiments.styles.basins --seeds 3 --jobs 2 --output results/styles-basins.md
+	$(PY) -m experiments.styles.ties --seeds 3 --output results/styles-ties.md
+	$(PY) -m experiments.styles.segment_ablation --seeds 3 --length 20 --styles cautious keep-right racer --output results/styles-segment-ablation.md
 
 clean:
 	rm -rf $(VENV) $(PEERS_VENV) build *.egg-info .pytest_cache

@@ -48,12 +48,46 @@ def run(quick: bool) -> str:
             rows.append([name, m.label, k, f"{np.mean(wall):.3g}", f"{np.mean(cpu):.3g}", f"{np.mean(plans):.0f}",
                          f"{1000 * np.sum(cpu) / max(np.sum(plans), 1):.0f}", TARGET,
                          "yes" if worst <= TARGET else "**no**"])
+    return (_header(seeds, load0) + markdown_table(
+        ["style", "learner", "features", "wall s", "CPU s", "exact plans", "ms CPU / plan", "target s", "met"], rows)
+        + "\n\n" + _other_methods(base, styles, seeds))
+
+
+def _other_methods(base, styles, seeds) -> str:
+    """CPU seconds of every other registry method (LPAL, the generalisers alone and under LPAL)."""
+    import learning
+    from experiments.styles.demonstrator import style_domain, style_plan
+    from learning.domains.racetrack_styles import load_style
+
+    others = [m for m in registry.METHODS.values() if m not in METHODS]
+    cpu = {m.name: {name: [] for name in styles} for m in others}
+    for name in styles:
+        dom = style_domain(base, load_style(name))
+        plan = style_plan(dom)
+        ctx = registry.Context(plan, dom.coordinates)
+        for seed in seeds:
+            demos = learning.sample_trajectories(dom.mdp, plan, 1, 20, seed=seed)
+            for m in others:
+                c0 = time.process_time()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", learning.TrustWarning)
+                    m.learn(dom.mdp, demos, ctx, {})  # generaliser, its Eq. 5-6 counts and LPAL, as reproduce styles
+                cpu[m.name][name].append(time.process_time() - c0)
+    worst = {m.name: max(max(v) for v in cpu[m.name].values()) for m in others}
+    rows = [[m.label, *(f"{np.mean(cpu[m.name][name]):.2f}" for name in styles), TARGET,
+             "yes" if worst[m.name] <= TARGET else "**no**"] for m in others]
+    over = [m.label for m in others if worst[m.name] > TARGET]
+    return ("Every other method, CPU seconds per run on the same demonstrations (a generaliser's time includes "
+            "its policy's Eq. 5-6 counts and, under LPAL, the LP), as `apprentice reproduce styles` runs them:\n\n"
+            + markdown_table(["method", *styles, "target s", "met"], rows)
+            + f"\n\nOver the target: {', '.join(over) if over else 'none'}.\n")
+
+
+def _header(seeds, load0) -> str:
     return (f"Seconds per learning run on racetrack-1 (5900 states, the analytic model) with the rich basis, one "
             f"demonstration of 20 steps from each style's optimal policy, seeds {', '.join(map(str, seeds))}; "
             f"learning's defaults. Load average {os.getloadavg()[0]:.1f} at the end ({load0:.1f} at the start): "
             f"wall seconds grow with the load, CPU seconds (this process) are what a run costs on an idle core. "
             f"`exact plans`: policy-iteration solves of the run (the cutting planes' loss-augmented plans, the "
             f"expert-consistent plans of DCA, the greedy plan per rho; for the MaxEnt learners, their soft "
-            f"policy-iteration solves); nearly all of the time is spent in them (`ms CPU / plan`).\n\n"
-            + markdown_table(["style", "learner", "features", "wall s", "CPU s", "exact plans", "ms CPU / plan",
-                              "target s", "met"], rows) + "\n")
+            f"policy-iteration solves); nearly all of the time is spent in them (`ms CPU / plan`).\n\n")
