@@ -127,4 +127,4 @@ def max_margin_columns(mdp: MDP, expert_features: np.ndarray, *, tol: float = 1e
         plans.append(candidate)
         Phi = np.vstack([Phi, phi])
         warm = candidate
-    raise RuntimeError(f"LPAL column generation did not converge in {max_iter} iterations (gap {gap:.3g})")
+    raise SolverError(f"LPAL column generation did not converge in {max_iter} iterations (gap {gap:.3g})")

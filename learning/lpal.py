@@ -63,28 +63,30 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     deterministic policies, :mod:`learning.column_generation`), ``"clarabel"`` (the whole
     sparse LP in Clarabel, :mod:`learning.lpal_clarabel`), ``"highs-ipm"`` (the whole LP in
     HiGHS, slower), or ``"auto"`` (columns or Clarabel, whichever is faster for the problem's
-    size, see ``_prefer_columns``; if Clarabel fails, column generation and then HiGHS are
-    tried before giving up). All reach the same optimum; they may return different optimal occupancies
+    size, see ``_prefer_columns``; if it fails, the other one and then HiGHS are tried before
+    a :class:`SolverError` naming each failure). All reach the same optimum; they may return different optimal occupancies
     when the optimum is not unique (the learners' ``select="spread"`` picks a unique one).
     """
     S, A, k = mdp.n_states, mdp.n_actions, mdp.n_features
     vE = vector("expert_features", expert_features, k)
     one_of("solver", solver, SOLVERS)
-    if solver == "columns" or (solver == "auto" and _prefer_columns(S, k)):
-        res = max_margin_columns(mdp, vE)
-        return res.mu, res.margin
-    if solver == "highs-ipm":
-        return _max_margin_lp(mdp, vE)
-    try:
-        return max_margin_clarabel(mdp, vE)
-    except SolverError:
-        if solver != "auto":
-            raise
+    if solver != "auto":
+        return _ROUTES[solver](mdp, vE)
+    # the faster route for the size first; a route that fails (Clarabel short of optimal on a
+    # degenerate LP, column generation tailing off past its iteration cap) hands over to the next
+    order = ("columns", "clarabel", "highs-ipm") if _prefer_columns(S, k) else ("clarabel", "columns", "highs-ipm")
+    failures = []
+    for route in order:
         try:
-            res = max_margin_columns(mdp, vE)  # a numerically hard LP: the column route is exact
-            return res.mu, res.margin
-        except (SolverError, RuntimeError):  # RuntimeError: no convergence within max_iter
-            return _max_margin_lp(mdp, vE)  # and where it stalls too, HiGHS's interior point
+            return _ROUTES[route](mdp, vE)
+        except SolverError as err:
+            failures.append(f"{route}: {err}")
+    raise SolverError("LPAL linear program failed by every route (" + "; ".join(failures) + ")")
+
+
+def _columns_route(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
+    res = max_margin_columns(mdp, vE)
+    return res.mu, res.margin
 
 
 def _max_margin_lp(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
@@ -104,6 +106,12 @@ def _max_margin_lp(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
     if res.status != 0:
         raise SolverError(f"LPAL linear program failed: HiGHS status {res.status} ({res.message})")
     return res.x[:n].reshape(S, A), float(res.x[-1])
+
+
+# lambdas, so that each route is looked up when called (the tests replace them)
+_ROUTES = {"columns": lambda mdp, vE: _columns_route(mdp, vE),
+           "clarabel": lambda mdp, vE: max_margin_clarabel(mdp, vE),
+           "highs-ipm": lambda mdp, vE: _max_margin_lp(mdp, vE)}
 
 
 SIGNS = ("nonnegative", "free")

@@ -205,7 +205,7 @@ def test_lpal_auto_falls_back_to_highs_when_clarabel_and_columns_fail(monkeypatc
         raise SolverError("Clarabel status AlmostSolved")
 
     def no_convergence(*a, **k):
-        raise RuntimeError("LPAL column generation did not converge in 500 iterations (gap 1.2e-05)")
+        raise SolverError("LPAL column generation did not converge in 500 iterations (gap 1.2e-05)")
 
     monkeypatch.setattr(lp, "max_margin_clarabel", stalls)
     monkeypatch.setattr(lp, "max_margin_columns", no_convergence)
@@ -213,6 +213,42 @@ def test_lpal_auto_falls_back_to_highs_when_clarabel_and_columns_fail(monkeypatc
     mu, got = lp.max_margin_occupancy(d.mdp, vE, solver="auto")
     assert got == pytest.approx(want, rel=1e-7)
     assert mu.sum() == pytest.approx(1.0 / (1.0 - d.mdp.gamma), rel=1e-6)
+
+
+def test_lpal_auto_falls_back_to_clarabel_when_columns_do_not_converge(monkeypatch):
+    """Where 'auto' starts with column generation (large models, up to 32 features), a column
+    generation that tails off past its cap hands over to Clarabel; if every route fails, the
+    error names each one."""
+    import importlib
+    import learning
+    lp = importlib.import_module("learning.lpal")
+    from learning.domains import gridworld
+    from learning.errors import SolverError
+
+    d = gridworld(8, 4, seed=0)
+    vE = learning.feature_expectations(d.mdp, learning.plan(d.mdp, d.weights)) * 0.9
+    _, want = lp.max_margin_occupancy(d.mdp, vE, solver="clarabel")
+    called = []
+
+    def no_convergence(*a, **k):
+        called.append("columns")
+        raise SolverError("LPAL column generation did not converge in 500 iterations (gap 1.7e-06)")
+
+    monkeypatch.setattr(lp, "max_margin_columns", no_convergence)
+    monkeypatch.setattr(lp, "_prefer_columns", lambda S, k: True)
+    mu, got = lp.max_margin_occupancy(d.mdp, vE, solver="auto")
+    assert called == ["columns"] and got == pytest.approx(want, rel=1e-7)
+    assert mu.sum() == pytest.approx(1.0 / (1.0 - d.mdp.gamma), rel=1e-6)
+    with pytest.raises(SolverError, match="did not converge"):  # asked for by name: no fallback
+        lp.max_margin_occupancy(d.mdp, vE, solver="columns")
+
+    def fails(*a, **k):
+        raise SolverError("status 4")
+
+    monkeypatch.setattr(lp, "max_margin_clarabel", fails)
+    monkeypatch.setattr(lp, "_max_margin_lp", fails)
+    with pytest.raises(SolverError, match=r"every route \(columns: .*; clarabel: status 4; highs-ipm: status 4\)"):
+        lp.max_margin_occupancy(d.mdp, vE, solver="auto")
 
 
 def test_solve_many_per_block_equals_the_joint_factorisation():
