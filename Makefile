@@ -65,7 +65,7 @@ reproduce: $(STAMP)
 # The driving-style files of results/ (issue 17; many hours on 2 cores), each stamped
 # with its own command; results/styles-discussion.md reads them.
 reproduce-styles: $(STAMP)
-	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 5 --n 1 3 10 --methods bootstrapped-mmp mmp lpal bootstrapped-lpal --jobs 2 --out results/styles-racetrack
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 5 --n 1 3 10 --methods bootstrapped-mmp mmp lpal bootstrapped-lpal --jobs 1 --out results/styles-racetrack
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods bootstrapped-mmp mmp --jobs 2 --out results/styles-racetrack-grid
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods bootstrapped-maxent-irl maxent-irl --jobs 2 --out results/styles-maxent-racetrack
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 3 --n 1 5 10 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --jobs 2 --out results/styles-generalisers
@@ -75,7 +75,7 @@ reproduce-styles: $(STAMP)
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-mmp mmp --episodes 20 --jobs 1 --out results/styles-mujoco
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --jobs 1 --out results/styles-maxent-mujoco
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 5 10 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 1 --out results/styles-mujoco-n5-10
-	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --episodes 20 --jobs 1 --out results/styles-mujoco-generalisers
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --episodes 20 --jobs 3 --out results/styles-mujoco-generalisers
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 1 --out results/styles-servo
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --demonstrator servo --jobs 1 --out results/styles-maxent-servo
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --jobs 2

@@ -155,3 +155,21 @@ def test_feature_calibration_writes_a_row_per_style(tmp_path, monkeypatch, capsy
     assert feature_calibration.main(["--track", "tiny", "--samples", "3", "--seeds", "1", "--episodes", "3",
                                      "--output", str(unwritable)]) == 2
     assert "error: --output" in capsys.readouterr().err
+
+
+def test_lpal_choice_refuses_an_unwritable_output_before_any_work(capsys):
+    from experiments.styles import lpal_choice
+
+    assert lpal_choice.main(["--seeds", "1", "--output", "/proc/no/such.md"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --output /proc/no/such.md") and "\n" == err[-1] and err.count("\n") == 1
+
+
+def test_lpal_choice_means_average_each_variant_over_the_seeds():
+    from experiments.styles.lpal_choice import means
+
+    rows = [["racer", "0", "bootstrapped LPAL", "1e-08", "0.1", "0.3", "0.5", "0.5"],
+            ["racer", "1", "bootstrapped LPAL", "1e-08", "0.3", "0.1", "0.7", "0.7"],
+            ["racer", "0", "Monte Carlo LPAL", "1e-08", "0.9", "0.8", "0.9", "0.9"]]
+    assert means(rows) == [["racer", "bootstrapped LPAL", "2", "0.200", "0.200", "0.600", "0.600"],
+                           ["racer", "Monte Carlo LPAL", "1", "0.900", "0.800", "0.900", "0.900"]]
