@@ -47,14 +47,14 @@ SELECT = ("spread", "solver")
 
 def _prefer_columns(n_states: int, n_features: int) -> bool:
     """The ``"auto"`` choice. Column generation runs a few plans per feature, the full LP's
-    cost grows with S*A (python -m experiments.bench --only learners, "LPAL solvers").
+    cost grows with S*A (python -m experiments.bench --only lpal_solvers).
 
     The gridworld part (columns with k <= 4, and from 1024 states with k <= 16) was measured
     against HiGHS's LP, the LP route of the time; against Clarabel, the LP route now, the same
-    table shows the LP faster on those grids (0.2 s against 1.3 s at 48x48 with 16 regions). It
+    table shows the LP faster on those grids (0.2 s against 1.1 s at 48x48 with 16 regions). It
     is kept because the default ``select="solver"`` returns the route's own optimal occupancy,
     so a change of route changes the committed gridworld results. On racetrack-1 with the
-    32-feature rich basis (5900 states) columns take 1.5-3 s against 4-10 s for Clarabel,
+    32-feature rich basis (5900 states) columns take 1.2-2.3 s against 3.5-7.1 s for Clarabel,
     which also stops short (AlmostSolved) on the margin-0 LP of a generalised policy's own
     counts."""
     return n_features <= 4 or (n_features <= 16 and n_states >= 1024) or (n_features <= 32 and n_states >= 4000)

@@ -244,7 +244,7 @@ def test_lpal_column_generation_matches_full_lp(seed):
 
 
 def test_lpal_auto_rule_follows_the_measured_sizes():
-    # experiments.bench --only learners, "LPAL solvers": columns win on racetrack-1's rich basis
+    # experiments.bench --only lpal_solvers: columns win on racetrack-1's rich basis
     # (5900 states, 32 features), the full LP on small grids and from 64 features
     from learning.lpal import _prefer_columns
 

@@ -10,7 +10,7 @@ from experiments import registry
 
 ROOT = Path(__file__).resolve().parents[1] / "experiments"
 # (file, string) pairs that are not a method: the kind of LPAL's expert counts in a benchmark row
-NOT_A_METHOD = {("experiments/bench/bench_learners.py", "Monte Carlo")}
+NOT_A_METHOD = {("experiments/bench/bench_lpal_solvers.py", "Monte Carlo")}
 
 
 def spellings() -> set[str]:
