@@ -61,6 +61,20 @@ def _on_sigterm(signum, frame) -> None:
     raise Terminated()
 
 
+def run_interruptible(work):
+    """``(work(), 0)`` with SIGTERM unwinding like Ctrl-C, for a ``python -m`` tool's long part;
+    stopped, ``(None, 143)`` after a one-line ``terminated`` (SIGTERM) or ``(None, 130)`` after
+    ``interrupted`` (Ctrl-C)."""
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return work(), 0
+    except KeyboardInterrupt as e:
+        print("terminated" if isinstance(e, Terminated) else "interrupted", file=sys.stderr)
+        return None, 143 if isinstance(e, Terminated) else 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _redeliver_swallowed(hook_args, chained=sys.__unraisablehook__) -> None:
     """sys.unraisablehook: a signal's exception raised inside a finaliser (``__del__``, a
     weakref callback) is printed and dropped by Python, and the run would go on as if never

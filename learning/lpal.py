@@ -75,22 +75,27 @@ def max_margin_occupancy(mdp: MDP, expert_features: np.ndarray, *, solver: str =
     vE = vector("expert_features", expert_features, k)
     one_of("solver", solver, SOLVERS)
     if solver != "auto":
-        return _ROUTES[solver](mdp, vE)
+        return _solve_by(solver, mdp, vE)
     # the faster route for the size first; a route that fails (Clarabel short of optimal on a
     # degenerate LP, column generation tailing off past its iteration cap) hands over to the next
     order = ("columns", "clarabel", "highs-ipm") if _prefer_columns(S, k) else ("clarabel", "columns", "highs-ipm")
     failures = []
     for route in order:
         try:
-            return _ROUTES[route](mdp, vE)
+            return _solve_by(route, mdp, vE)
         except SolverError as err:
             failures.append(f"{route}: {err}")
     raise SolverError("LPAL linear program failed by every route (" + "; ".join(failures) + ")")
 
 
-def _columns_route(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
-    res = max_margin_columns(mdp, vE)
-    return res.mu, res.margin
+def _solve_by(route: str, mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
+    """(mu, nu) of Eqs. 11 / 20 by one route: ``"columns"``, ``"clarabel"`` or ``"highs-ipm"``."""
+    if route == "columns":
+        res = max_margin_columns(mdp, vE)
+        return res.mu, res.margin
+    if route == "clarabel":
+        return max_margin_clarabel(mdp, vE)
+    return _max_margin_lp(mdp, vE)
 
 
 def _max_margin_lp(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
@@ -110,12 +115,6 @@ def _max_margin_lp(mdp: MDP, vE: np.ndarray) -> tuple[np.ndarray, float]:
     if res.status != 0:
         raise SolverError(f"LPAL linear program failed: HiGHS status {res.status} ({res.message})")
     return res.x[:n].reshape(S, A), float(res.x[-1])
-
-
-# lambdas, so that each route is looked up when called (the tests replace them)
-_ROUTES = {"columns": lambda mdp, vE: _columns_route(mdp, vE),
-           "clarabel": lambda mdp, vE: max_margin_clarabel(mdp, vE),
-           "highs-ipm": lambda mdp, vE: _max_margin_lp(mdp, vE)}
 
 
 SIGNS = ("nonnegative", "free")

@@ -28,14 +28,17 @@ def run(quick: bool) -> str:
     seeds = (0,)
     rows = []
     load0 = os.getloadavg()[0]
+    cases = []  # (style, domain, its optimal plan, one demonstration per seed), shared by both tables
     for name in styles:
         dom = style_domain(base, load_style(name))
         plan = style_plan(dom)
+        cases.append((name, dom, plan, [learning.sample_trajectories(dom.mdp, plan, 1, 20, seed=seed)
+                                        for seed in seeds]))
+    for name, dom, plan, per_seed in cases:
         k = dom.mdp.n_features
         for m in METHODS:
             wall, cpu, plans = [], [], []
-            for seed in seeds:
-                demos = learning.sample_trajectories(dom.mdp, plan, 1, 20, seed=seed)
+            for demos in per_seed:
                 c0 = time.process_time()
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", learning.TrustWarning)
@@ -50,23 +53,19 @@ def run(quick: bool) -> str:
                          "yes" if worst <= TARGET else "**no**"])
     return (_header(seeds, load0) + markdown_table(
         ["style", "learner", "features", "wall s", "CPU s", "exact plans", "ms CPU / plan", "target s", "met"], rows)
-        + "\n\n" + _other_methods(base, styles, seeds))
+        + "\n\n" + _other_methods(cases))
 
 
-def _other_methods(base, styles, seeds) -> str:
+def _other_methods(cases) -> str:
     """CPU seconds of every other registry method (LPAL, the generalisers alone and under LPAL)."""
     import learning
-    from experiments.styles.demonstrator import style_domain, style_plan
-    from learning.domains.racetrack_styles import load_style
 
+    styles = [name for name, *_ in cases]
     others = [m for m in registry.METHODS.values() if m not in METHODS]
     cpu = {m.name: {name: [] for name in styles} for m in others}
-    for name in styles:
-        dom = style_domain(base, load_style(name))
-        plan = style_plan(dom)
+    for name, dom, plan, per_seed in cases:
         ctx = registry.Context(plan, dom.coordinates)
-        for seed in seeds:
-            demos = learning.sample_trajectories(dom.mdp, plan, 1, 20, seed=seed)
+        for demos in per_seed:
             for m in others:
                 c0 = time.process_time()
                 with warnings.catch_warnings():

@@ -21,12 +21,11 @@ change with the seed.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 import models
 from experiments.argtypes import positive_int
-from experiments.cli import Terminated, _on_sigterm
+from experiments.cli import run_interruptible
 from experiments.output import diagnostic_report_status, markdown_table
 from experiments.preflight import check_output_file
 
@@ -94,14 +93,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:  # models.TrackError is a ValueError
         print(f"error: {e}", file=sys.stderr)
         return 2
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)  # SIGTERM unwinds like Ctrl-C
-    try:
-        rows = calibrate(args.seeds, args.n, args.episodes, track=args.track, samples=args.samples)
-    except KeyboardInterrupt as e:  # nothing has been written yet
-        print("terminated" if isinstance(e, Terminated) else "interrupted", file=sys.stderr)
-        return 143 if isinstance(e, Terminated) else 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    rows, status = run_interruptible(  # stopped, nothing has been written yet
+        lambda: calibrate(args.seeds, args.n, args.episodes, track=args.track, samples=args.samples))
+    if status:
+        return status
     table = markdown_table(["style", "the plan as a table: flagged", "the tracker's own episodes: flagged"], rows)
     table += (f"\n\n{args.seeds} seeds x {args.n} demonstration(s), {args.episodes} MuJoCo episodes per policy; "
               "flagged = the feature check names the run (its other checks are not counted here).")

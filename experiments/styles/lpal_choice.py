@@ -15,7 +15,6 @@ occupancies, not the optimum. It uses the true reward to score, never to choose.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import warnings
 
@@ -25,7 +24,7 @@ import learning
 import models
 from experiments.argtypes import positive_int
 from experiments import registry
-from experiments.cli import Terminated, _on_sigterm
+from experiments.cli import run_interruptible
 from experiments.output import diagnostic_report_status, markdown_table
 from experiments.preflight import check_output_file
 from experiments.styles.demonstrator import style_domain, style_plan
@@ -83,14 +82,9 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)  # SIGTERM unwinds like Ctrl-C
-    try:
-        rows = ratios(args.seeds, args.n)
-    except KeyboardInterrupt as e:  # nothing has been written yet
-        print("terminated" if isinstance(e, Terminated) else "interrupted", file=sys.stderr)
-        return 143 if isinstance(e, Terminated) else 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    rows, status = run_interruptible(lambda: ratios(args.seeds, args.n))  # stopped, nothing has been written
+    if status:
+        return status
     head = [f"{solver}, {select}" for solver, select in VARIANTS]
     table = ("Mean over the seeds (ratio to the demonstrator):\n\n"
              + markdown_table(["style", "learner", "seeds", *head], means(rows))
