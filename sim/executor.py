@@ -98,10 +98,24 @@ def _map_pool(fn, tasks, on_result, jobs: int):
                     if on_result is not None:
                         on_result(i, out[i])
         except BaseException:
-            for future in pending:
-                future.cancel()
+            stop_pool(pool)
             raise
     return out
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and stop the workers now, so that an interrupted sweep ends
+    at once instead of waiting for every running task (a SIGTERM sent to the driver alone
+    reaches no worker). They are killed, not sent SIGTERM: a worker turns the exception of its
+    task into a result and takes the next task already in the pool's call queue, which
+    cancelling does not empty. Workers write no outputs (the driver does), so nothing is left
+    half-written. The pool keeps its processes in a private attribute: without it (a Python
+    that moved it) the running tasks are waited for, as ``shutdown`` does."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # shutdown forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.kill()
 
 
 def import_ray():

@@ -13,10 +13,13 @@ def test_reproduce_styles_tiny(tmp_path, monkeypatch, capsys):
     code = main(["reproduce", "styles", "--track", "tiny", "--seeds", "1", "--n", "1", "2", "--episodes", "2",
                  "--samples", "3", "--methods", "mmp", "bootstrapped-mmp", "--styles", "cautious", "racer",
                  "--out", str(out)])
-    assert code == 0, capsys.readouterr()
-    rows = list(csv.DictReader(line for line in (out / "styles.csv").read_text().splitlines()
-                               if not line.startswith("#")))
+    printed = capsys.readouterr()
+    assert code == 0, printed
+    rows = _rows(out)
     assert len(rows) == 2 * 2 * 2 * 2  # settings x styles x n x methods
+    # off a terminal the progress is plain lines, the last one at the whole run
+    progress = [line for line in printed.out.splitlines() if line.startswith("styles runs:")]
+    assert progress and progress[-1].startswith("styles runs: 16/16 (100 %)")
     assert {r["setting"] for r in rows} == {"racetrack", "mujoco"}
     assert all(np.isfinite(float(r["ratio"])) for r in rows)
     # exact racetrack ratios never exceed the demonstrator's optimum
@@ -27,6 +30,26 @@ def test_reproduce_styles_tiny(tmp_path, monkeypatch, capsys):
     # the last rewrite is the whole run: no partial note; CPU seconds beside the wall seconds
     assert "Partial" not in md and "learn s (wall / CPU)" in md
     assert all(float(r["learn_cpu_seconds"]) > 0 for r in rows)
+
+
+def _rows(out) -> list[dict]:
+    return list(csv.DictReader(line for line in (out / "styles.csv").read_text().splitlines()
+                               if not line.startswith("#")))
+
+
+def test_worker_processes_give_the_same_runs_and_report_each(tmp_path, capsys):
+    """--jobs 2 (one style per process, their runs reported through a queue) = --jobs 1."""
+    args = ["reproduce", "styles", "--track", "tiny", "--settings", "racetrack", "--seeds", "2", "--n", "1",
+            "--methods", "mmp", "lpal", "--styles", "cautious", "racer"]
+    assert main([*args, "--out", str(tmp_path / "one")]) == 0
+    capsys.readouterr()
+    assert main([*args, "--jobs", "2", "--out", str(tmp_path / "two")]) == 0
+    progress = [line for line in capsys.readouterr().out.splitlines() if line.startswith("styles runs:")]
+    assert progress[-1].startswith("styles runs: 8/8 (100 %)")
+    science = ("setting", "style", "method", "n", "seed", "ratio", "value", "feature_distance", "fit_p_value")
+    one, two = _rows(tmp_path / "one"), _rows(tmp_path / "two")
+    assert len(one) == 8
+    assert [[r[k] for k in science] for r in one] == [[r[k] for k in science] for r in two]
 
 
 def test_reproduce_styles_refuses_unknown_names(capsys):

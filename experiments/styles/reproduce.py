@@ -26,6 +26,7 @@ scored the same way, as the line a learner that ignored the style would reach.
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import sys
 import time
 import warnings
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 import learning
-from experiments import registry
+from experiments import registry, run_progress
 from experiments.argtypes import positive_int, preset
 from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, output_dir, stamp
 from learning.policy_fit import FIT_ALPHA, policy_fit
@@ -97,17 +98,30 @@ def _run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     tasks = [(setting, style) for setting in args.settings for style in styles]
     out = output_dir(args.out, quick=args.quick, name="styles")
-    with ProcessPoolExecutor(max_workers=args.jobs) if args.jobs > 1 else _Serial() as pool:
+    total = len(tasks) * args.seeds * len(ns) * len(args.methods)
+    runs = multiprocessing.get_context().Queue() if args.jobs > 1 else None  # the workers' finished runs
+    pool = (ProcessPoolExecutor(max_workers=args.jobs, initializer=run_progress.worker_setup, initargs=(runs,))
+            if args.jobs > 1 else _Serial())
+    with pool, run_progress.RunProgress(total, "styles runs") as bar:
         futures = [pool.submit(_task, args, setting, style, ns) for setting, style in tasks]
-        for i, ((setting, style), fut) in enumerate(zip(tasks, futures)):
-            r, ref = fut.result()
-            rows += r
-            refs.append(ref)
-            print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s", flush=True)
-            # the outputs are rewritten (atomically) after every (setting, style): a run stopped
-            # part-way keeps what it finished, and says so in its stamp
-            note = "" if i == len(tasks) - 1 else f"Partial: {i + 1} of {len(tasks)} (setting, style) tasks done."
-            write_outputs(out, rows, refs, command, quick=args.quick, note=note)
+        try:
+            for i, ((setting, style), fut) in enumerate(zip(tasks, futures)):
+                r, ref = fut.result() if runs is None else bar.wait(fut, runs)
+                rows += r
+                refs.append(ref)
+                bar.print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s")
+                # the outputs are rewritten (atomically) after every (setting, style): a run stopped
+                # part-way keeps what it finished, and says so in its stamp
+                note = "" if i == len(tasks) - 1 else f"Partial: {i + 1} of {len(tasks)} (setting, style) tasks done."
+                write_outputs(out, rows, refs, command, quick=args.quick, note=note)
+        except BaseException:
+            if runs is not None:  # a task runs for up to an hour: stop the workers, do not wait for them
+                from sim.executor import stop_pool
+
+                stop_pool(pool)
+            raise
+        if runs is not None:
+            bar.settle(runs)
     return 0
 
 
@@ -193,6 +207,7 @@ def _racetrack(args, style, ns):
                              "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs, "learn_cpu_seconds": cpu,
                              "finish_rate": float("nan"), "fit_p_value": fit.p_value,
                              **_trust(distrust, [] if fit.fits else [fit.reason(registry.method(method).label)])})
+                run_progress.report(f"racetrack {style.name} {method} n={n} seed {seed}")
     ref["demonstrator_fit_flags"] = (int(sum(own)), len(own))
     return rows, ref
 
@@ -246,6 +261,7 @@ def _mujoco(args, style, ns):
                              "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
                              "learn_seconds": secs, "learn_cpu_seconds": cpu, "finish_rate": sc.finish_rate,
                              "fit_p_value": float("nan"), **_trust(distrust, flags)})
+                run_progress.report(f"mujoco {style.name} {method} n={n} seed {seed}")
     env.close()
     cenv.close()
     return rows, ref
