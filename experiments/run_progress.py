@@ -18,6 +18,7 @@ import sys
 import time
 from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
+from typing import Any, Callable
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -33,10 +34,11 @@ def worker_setup(runs) -> None:
     _sink = runs.put
 
 
-def report(name: str) -> None:
-    """One run finished (a no-op when nobody listens)."""
+def report(item) -> None:
+    """One run finished (``item`` its name), or another message for the driver's ``on_message``
+    (a no-op when nobody listens)."""
     if _sink is not None:
-        _sink(name)
+        _sink(item)
 
 
 def _duration(seconds: float) -> str:
@@ -53,21 +55,24 @@ class RunProgress:
     queue its pool reports to. :meth:`print` writes a line above the bar.
     """
 
-    def __init__(self, total: int, description: str, *, console: Console | None = None) -> None:
-        self.total, self.description, self.done = max(int(total), 1), description, 0
+    def __init__(self, total: int, description: str, *, console: Console | None = None,
+                 on_message: Callable[[Any], None] | None = None, done: int = 0) -> None:
+        self.total, self.description, self.done = max(int(total), 1), description, int(done)
+        self.on_message = on_message  # what a report that is not a run's name goes to
+        self._kept = self.done  # runs done before this display (a resumed sweep): not in its rate
         self.console = console or Console(file=sys.stdout)
         self._bar = None
-        self._next_line = _LINE_STEP
+        self._next_line = (int(self.done / self.total / _LINE_STEP + 1e-9) + 1) * _LINE_STEP
         self._t0 = time.perf_counter()
 
     def __enter__(self) -> "RunProgress":
         global _sink
-        self._previous_sink, _sink = _sink, self.advance
+        self._previous_sink, _sink = _sink, self._receive
         if self.console.is_terminal:
             self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                  TimeElapsedColumn(), TimeRemainingColumn(), console=self.console, transient=False)
             self._bar.__enter__()
-            self._task = self._bar.add_task(self.description, total=self.total)
+            self._task = self._bar.add_task(self.description, total=self.total, completed=self.done)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -75,6 +80,12 @@ class RunProgress:
         _sink = self._previous_sink
         if self._bar is not None:
             self._bar.__exit__(*exc)
+
+    def _receive(self, item) -> None:
+        if isinstance(item, str):
+            self.advance(item)
+        elif self.on_message is not None:
+            self.on_message(item)
 
     def advance(self, name: str) -> None:
         self.done += 1
@@ -84,7 +95,7 @@ class RunProgress:
         share = self.done / self.total
         if share + 1e-12 >= self._next_line or self.done == self.total:
             elapsed = time.perf_counter() - self._t0
-            left = elapsed * (self.total - self.done) / self.done
+            left = elapsed * (self.total - self.done) / max(self.done - self._kept, 1)
             self.console.print(f"{self.description}: {self.done}/{self.total} ({100 * share:.0f} %), "
                                f"{_duration(elapsed)} elapsed, about {_duration(left)} left (last: {name})",
                                highlight=False, soft_wrap=True)
@@ -98,7 +109,7 @@ class RunProgress:
         """Every run the workers have reported so far."""
         while True:
             try:
-                self.advance(runs.get_nowait())
+                self._receive(runs.get_nowait())
             except queue_module.Empty:
                 return
 
@@ -108,7 +119,7 @@ class RunProgress:
         deadline = time.perf_counter() + patience
         while self.done < self.total and time.perf_counter() < deadline:
             try:
-                self.advance(runs.get(timeout=max(deadline - time.perf_counter(), 0.01)))
+                self._receive(runs.get(timeout=max(deadline - time.perf_counter(), 0.01)))
             except queue_module.Empty:
                 return
 

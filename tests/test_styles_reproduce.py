@@ -180,3 +180,30 @@ def test_one_style_figure_is_wide_enough_for_its_legend_and_grows_with_its_rows(
     many = matplotlib.image.imread(io.BytesIO(_figure([row(m, 1) for m in many_methods], refs)))
     assert few.shape[1] == many.shape[1] == round(5.6 * 110)  # 5.6 inches at the figure's 110 dpi
     assert many.shape[0] > few.shape[0]  # 12 legend entries in 2 columns: 6 rows, 4 more than 2
+
+
+def test_a_rerun_resumes_from_the_finished_seeds_with_the_same_rows(tmp_path, capsys):
+    """Each finished seed is kept in OUT/.styles-runs/; a rerun takes it from there, a damaged one
+    is run again, other options do not reuse it, and the rows are those of a fresh run."""
+    args = ["reproduce", "styles", "--track", "tiny", "--settings", "racetrack", "--n", "1", "2",
+            "--methods", "mmp", "--styles", "racer"]
+    out = tmp_path / "resumed"
+    assert main([*args, "--seeds", "1", "--out", str(out)]) == 0
+    kept = sorted((out / ".styles-runs").glob("*.json"))
+    assert [p.name.split("-")[:3] for p in kept] == [["racetrack", "racer", "seed0"]]
+    capsys.readouterr()
+    assert main([*args, "--seeds", "3", "--out", str(out)]) == 0
+    assert "resuming: 2 runs of earlier attempts" in capsys.readouterr().out
+    assert len(list((out / ".styles-runs").glob("*.json"))) == 3
+    (out / ".styles-runs" / kept[0].name).write_text("{not json")
+    assert main([*args, "--seeds", "3", "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "unreadable finished seed" in printed.err and "resuming: 4 runs" in printed.out
+    assert main([*args, "--seeds", "3", "--no-resume", "--out", str(tmp_path / "fresh")]) == 0
+    assert not (tmp_path / "fresh" / ".styles-runs").exists()
+    science = ("method", "n", "seed", "ratio", "value", "feature_distance", "fit_p_value", "trust_warnings")
+    assert [[r[k] for k in science] for r in _rows(out)] == [[r[k] for k in science] for r in _rows(tmp_path / "fresh")]
+    assert "policy fit test flags the demonstrator's own policy in" in (out / "styles.md").read_text()
+    capsys.readouterr()
+    assert main([*args, "--seeds", "3", "--demo-length", "7", "--out", str(out)]) == 0  # other options: run again
+    assert "resuming" not in capsys.readouterr().out

@@ -37,6 +37,8 @@ import numpy as np
 
 import learning
 from experiments import registry, run_progress
+from experiments.preflight import check_output_dir
+from experiments.styles import seed_cache
 from experiments.argtypes import positive_int, preset
 from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, output_dir, stamp
 from learning.policy_fit import FIT_ALPHA, policy_fit
@@ -81,6 +83,9 @@ def register(reproduce_subparsers) -> None:
                    help="worker processes, one (setting, style) each (default 1)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/; with --quick runs/styles-quick/, not committed)")
+    p.add_argument("--no-resume", action="store_true",
+                   help="run every seed again (by default each finished seed is kept in OUT/.styles-runs/ and a "
+                        "rerun of the same command, on the same code, takes it from there)")
     p.set_defaults(func=_run)
 
 
@@ -94,35 +99,50 @@ def _run(args: argparse.Namespace) -> int:
         registry.method(m)
     ns = sorted(set(args.n)) if args.n else list(range(1, args.max_trajectories + 1))
     command = "apprentice " + " ".join(sys.argv[1:]) if len(sys.argv) > 1 else "apprentice reproduce styles"
-    rows, refs = [], []
-    t0 = time.perf_counter()
+    out = check_output_dir(output_dir(args.out, quick=args.quick, name="styles"), "--out")
+    cache = None if (args.quick or args.no_resume) else seed_cache.cache_dir(out)
     tasks = [(setting, style) for setting in args.settings for style in styles]
-    out = output_dir(args.out, quick=args.quick, name="styles")
-    total = len(tasks) * args.seeds * len(ns) * len(args.methods)
+    tags = {t: seed_cache.options_tag(args, t[0], ns) for t in tasks}
+    kept = {t: seed_cache.load(cache, *t, args.seeds, tags[t]) for t in tasks}
+    per_seed = len(ns) * len(args.methods)
+    resumed = sum(len(k) for k in kept.values()) * per_seed
+    if resumed:
+        print(f"resuming: {resumed} runs of earlier attempts kept in {cache} (--no-resume runs them again)")
     runs = multiprocessing.get_context().Queue() if args.jobs > 1 else None  # the workers' finished runs
     pool = (ProcessPoolExecutor(max_workers=args.jobs, initializer=run_progress.worker_setup, initargs=(runs,))
             if args.jobs > 1 else _Serial())
-    with pool, run_progress.RunProgress(total, "styles runs") as bar:
-        futures = [pool.submit(_task, args, setting, style, ns) for setting, style in tasks]
+    bar = run_progress.RunProgress(len(tasks) * args.seeds * per_seed, "styles runs", done=resumed,
+                                   on_message=lambda done: seed_cache.save(cache, done))
+    with pool, bar:
+        futures = [pool.submit(_task, args, t, ns, kept[t], tags[t]) for t in tasks]
         try:
-            for i, ((setting, style), fut) in enumerate(zip(tasks, futures)):
-                r, ref = fut.result() if runs is None else bar.wait(fut, runs)
-                rows += r
-                refs.append(ref)
-                bar.print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s")
-                # the outputs are rewritten (atomically) after every (setting, style): a run stopped
-                # part-way keeps what it finished, and says so in its stamp
-                note = "" if i == len(tasks) - 1 else f"Partial: {i + 1} of {len(tasks)} (setting, style) tasks done."
-                write_outputs(out, rows, refs, command, quick=args.quick, note=note)
+            _collect(args, tasks, futures, bar, runs, cache, out, command)
         except BaseException:
             if runs is not None:  # a task runs for up to an hour: stop the workers, do not wait for them
                 from sim.executor import stop_pool
 
                 stop_pool(pool)
             raise
-        if runs is not None:
-            bar.settle(runs)
     return 0
+
+
+def _collect(args, tasks, futures, bar, runs, cache, out: Path, command: str) -> None:
+    """Each task's rows in task order as it finishes; the outputs rewritten after each."""
+    rows, refs = [], []
+    t0 = time.perf_counter()
+    for i, ((setting, style), fut) in enumerate(zip(tasks, futures)):
+        r, ref, seeds = fut.result() if runs is None else bar.wait(fut, runs)
+        for done in seeds:  # every seed, in case the last ones' messages are still in the queue
+            seed_cache.save(cache, done)
+        rows += r
+        refs.append(ref)
+        bar.print(f"{setting} {style}: {len(r)} runs, {time.perf_counter() - t0:.0f} s")
+        # the outputs are rewritten (atomically) after every (setting, style): a run stopped
+        # part-way keeps what it finished, and says so in its stamp
+        note = "" if i == len(tasks) - 1 else f"Partial: {i + 1} of {len(tasks)} (setting, style) tasks done."
+        write_outputs(out, rows, refs, command, quick=args.quick, note=note)
+    if runs is not None:
+        bar.settle(runs)
 
 
 # ---- the two settings ------------------------------------------------------------------------
@@ -150,9 +170,19 @@ class _Later:
         return self.fn(*self.args)
 
 
-def _task(args, setting: str, style: str, ns: list[int]):
+def _task(args, task: tuple[str, str], ns: list[int], kept: dict, tag: str):
+    """One (setting, style): ``(rows, ref, [SeedDone per seed])``; the seeds in ``kept`` are not
+    run again, each other one is reported to the driver as it finishes."""
+    setting, style = task
     run = _racetrack if setting == "racetrack" else _mujoco
-    return run(args, load_style(style), ns)
+    seeds = []
+
+    def seed_done(seed: int, rows: list[dict], own: list[bool]) -> None:
+        seeds.append(seed_cache.SeedDone(setting, style, seed, tag, rows, own))
+        run_progress.report(seeds[-1])
+
+    rows, ref = run(args, load_style(style), ns, kept, seed_done)
+    return rows, ref, seeds + list(kept.values())
 
 
 def _stochastic(method: str) -> bool:
@@ -178,7 +208,7 @@ def _learn(method: str, mdp, demos, ctx, *, race_trust: bool = False):
     return out.policy, out.seconds, cpu, [str(w.message) for w in caught if issubclass(w.category, learning.TrustWarning)]
 
 
-def _racetrack(args, style, ns):
+def _racetrack(args, style, ns, kept: dict, seed_done):
     from experiments.styles.demonstrator import style_domain, style_plan
     from learning.domains.racetrack import TRUE_WEIGHTS, racetrack
     import models
@@ -194,25 +224,33 @@ def _racetrack(args, style, ns):
     rows = []
     own = []  # the test on the demonstrator's own policy: flagged at the test's level, alpha, by chance alone
     for seed in range(args.seeds):
+        if seed in kept:  # a seed an earlier attempt finished
+            rows += kept[seed].rows
+            own += kept[seed].own
+            continue
+        seed_rows, seed_own = [], []
         demos = learning.sample_trajectories(dom.mdp, plan, max(ns), length, seed=DEMO_SEED + seed)
         for n in ns:
-            own.append(not policy_fit(dom.mdp, demos[:n], plan, seed=seed).fits)
+            seed_own.append(not policy_fit(dom.mdp, demos[:n], plan, seed=seed).fits)
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
                 fit = policy_fit(dom.mdp, demos[:n], policy, seed=seed)
                 v = learning.policy_value(dom.mdp, policy, dom.weights)
                 mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
-                rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
-                             "ratio": v / best, "value": v, "demonstrator_value": best,
-                             "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs, "learn_cpu_seconds": cpu,
-                             "finish_rate": float("nan"), "fit_p_value": fit.p_value,
-                             **_trust(distrust, [] if fit.fits else [fit.reason(registry.method(method).label)])})
+                seed_rows.append({"setting": "racetrack", "style": style.name, "method": method, "n": n, "seed": seed,
+                                  "ratio": v / best, "value": v, "demonstrator_value": best,
+                                  "feature_distance": float(np.linalg.norm(mu)), "learn_seconds": secs,
+                                  "learn_cpu_seconds": cpu, "finish_rate": float("nan"), "fit_p_value": fit.p_value,
+                                  **_trust(distrust, [] if fit.fits else [fit.reason(registry.method(method).label)])})
                 run_progress.report(f"racetrack {style.name} {method} n={n} seed {seed}")
+        seed_done(seed, seed_rows, seed_own)
+        rows += seed_rows
+        own += seed_own
     ref["demonstrator_fit_flags"] = (int(sum(own)), len(own))
     return rows, ref
 
 
-def _mujoco(args, style, ns):
+def _mujoco(args, style, ns, kept: dict, seed_done):
     import abstraction
     import sim
     from experiments.mujoco.style_race import _demonstrator_controller, race_flags, style_features
@@ -247,6 +285,10 @@ def _mujoco(args, style, ns):
            "paper_expert_ratio": paper.value / demonstrator.value, "demonstrator": args.demonstrator}
     rows = []
     for seed in range(args.seeds):
+        if seed in kept:  # a seed an earlier attempt finished
+            rows += kept[seed].rows
+            continue
+        seed_rows = []
         demos = demonstrate(max(ns), DEMO_SEED + 1000 * seed)
         pairs = abstraction.discretize_demonstrations(demos, disc)
         for n in ns:
@@ -256,12 +298,14 @@ def _mujoco(args, style, ns):
                 trajs = race(policy, _stochastic(method))
                 sc = score(trajs)
                 flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma, features=features)
-                rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
-                             "ratio": sc.value / demonstrator.value, "value": sc.value,
-                             "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
-                             "learn_seconds": secs, "learn_cpu_seconds": cpu, "finish_rate": sc.finish_rate,
-                             "fit_p_value": float("nan"), **_trust(distrust, flags)})
+                seed_rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
+                                  "ratio": sc.value / demonstrator.value, "value": sc.value,
+                                  "demonstrator_value": demonstrator.value, "feature_distance": sc.distance(demonstrator),
+                                  "learn_seconds": secs, "learn_cpu_seconds": cpu, "finish_rate": sc.finish_rate,
+                                  "fit_p_value": float("nan"), **_trust(distrust, flags)})
                 run_progress.report(f"mujoco {style.name} {method} n={n} seed {seed}")
+        seed_done(seed, seed_rows, [])
+        rows += seed_rows
     env.close()
     cenv.close()
     return rows, ref
