@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Callable
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from experiments.commands.backend import add_backend_arguments, executor_from
@@ -24,6 +23,7 @@ from experiments.gridworld import table2
 from experiments.gridworld.records import RunSpec
 from experiments.gridworld.table1_report import read_records, write_reports
 from experiments.gridworld.table1_run import run as run_table1
+from experiments.run_progress import RunProgress
 from sim.executor import Executor
 from experiments.output import output_dir
 from experiments.preflight import check_output_dir
@@ -100,14 +100,11 @@ def run_specs(specs: list[RunSpec], run: Callable[[RunSpec], list[dict]], execut
         if executor < 1:
             raise ValueError(f"--jobs must be >= 1, got {executor}")
         executor = Executor("local", executor)
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-               TimeRemainingColumn())
-    with Progress(*columns, transient=False) as progress:
-        task = progress.add_task(f"{name} runs", total=len(specs))
+    with RunProgress(len(specs), f"{name} runs") as progress:
 
         def done(spec: RunSpec, result: list[dict]) -> None:
             finished(spec, result)
-            progress.update(task, advance=1, description=f"{name} {spec.size}x{spec.size}/{spec.regions} seed {spec.seed}")
+            progress.advance(f"{spec.size}x{spec.size}/{spec.regions} seed {spec.seed}")
 
         executor.map(run, specs, lambda i, result: done(specs[i], result))
 
