@@ -194,12 +194,14 @@ def test_a_rerun_resumes_from_the_finished_seeds_with_the_same_rows(tmp_path, ca
     capsys.readouterr()
     assert main([*args, "--seeds", "3", "--out", str(out)]) == 0
     assert "resuming: 2 runs of earlier attempts" in capsys.readouterr().out
+    assert "2 of the 6 runs were kept from an earlier attempt" in (out / "styles.md").read_text()
     assert len(list((out / ".styles-runs").glob("*.json"))) == 3
     (out / ".styles-runs" / kept[0].name).write_text("{not json")
     assert main([*args, "--seeds", "3", "--out", str(out)]) == 0
     printed = capsys.readouterr()
     assert "unreadable finished seed" in printed.err and "resuming: 4 runs" in printed.out
     assert main([*args, "--seeds", "3", "--no-resume", "--out", str(tmp_path / "fresh")]) == 0
+    assert "kept from an earlier attempt" not in (tmp_path / "fresh" / "styles.md").read_text()
     assert not (tmp_path / "fresh" / ".styles-runs").exists()
     science = ("method", "n", "seed", "ratio", "value", "feature_distance", "fit_p_value", "trust_warnings")
     assert [[r[k] for k in science] for r in _rows(out)] == [[r[k] for k in science] for r in _rows(tmp_path / "fresh")]

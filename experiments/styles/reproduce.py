@@ -116,7 +116,9 @@ def _run(args: argparse.Namespace) -> int:
     with pool, bar:
         futures = [pool.submit(_task, args, t, ns, kept[t], tags[t]) for t in tasks]
         try:
-            _collect(args, tasks, futures, bar, runs, cache, out, command)
+            kept_note = (f"{resumed} of the {bar.total} runs were kept from an earlier attempt of this command "
+                         f"({cache}); their learn seconds are that attempt's." if resumed else "")
+            _collect(args, tasks, futures, bar, runs, cache, out, command, kept_note)
         except BaseException:
             if runs is not None:  # a task runs for up to an hour: stop the workers, do not wait for them
                 from sim.executor import stop_pool
@@ -126,7 +128,7 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _collect(args, tasks, futures, bar, runs, cache, out: Path, command: str) -> None:
+def _collect(args, tasks, futures, bar, runs, cache, out: Path, command: str, kept_note: str) -> None:
     """Each task's rows in task order as it finishes; the outputs rewritten after each."""
     rows, refs = [], []
     t0 = time.perf_counter()
@@ -140,7 +142,7 @@ def _collect(args, tasks, futures, bar, runs, cache, out: Path, command: str) ->
         # the outputs are rewritten (atomically) after every (setting, style): a run stopped
         # part-way keeps what it finished, and says so in its stamp
         note = "" if i == len(tasks) - 1 else f"Partial: {i + 1} of {len(tasks)} (setting, style) tasks done."
-        write_outputs(out, rows, refs, command, quick=args.quick, note=note)
+        write_outputs(out, rows, refs, command, quick=args.quick, note=" ".join(filter(None, (note, kept_note))))
     if runs is not None:
         bar.settle(runs)
 
@@ -171,8 +173,8 @@ class _Later:
 
 
 def _task(args, task: tuple[str, str], ns: list[int], kept: dict, tag: str):
-    """One (setting, style): ``(rows, ref, [SeedDone per seed])``; the seeds in ``kept`` are not
-    run again, each other one is reported to the driver as it finishes."""
+    """One (setting, style): ``(rows, ref, [SeedDone of each seed it ran])``; the seeds in ``kept``
+    are not run again, each other one is reported to the driver as it finishes."""
     setting, style = task
     run = _racetrack if setting == "racetrack" else _mujoco
     seeds = []
@@ -182,7 +184,7 @@ def _task(args, task: tuple[str, str], ns: list[int], kept: dict, tag: str):
         run_progress.report(seeds[-1])
 
     rows, ref = run(args, load_style(style), ns, kept, seed_done)
-    return rows, ref, seeds + list(kept.values())
+    return rows, ref, seeds
 
 
 def _stochastic(method: str) -> bool:
