@@ -87,17 +87,19 @@ class RunProgress:
         elif self.on_message is not None:
             self.on_message(item)
 
-    def advance(self, name: str) -> None:
+    def advance(self, name: str = "") -> None:
         self.done += 1
         if self._bar is not None:
-            self._bar.update(self._task, advance=1, description=f"{self.description}: {name}")
+            self._bar.update(self._task, advance=1, description=f"{self.description}: {name}" if name else
+                             self.description)
             return
         share = self.done / self.total
         if share + 1e-12 >= self._next_line or self.done == self.total:
             elapsed = time.perf_counter() - self._t0
             left = elapsed * (self.total - self.done) / max(self.done - self._kept, 1)
             self.console.print(f"{self.description}: {self.done}/{self.total} ({100 * share:.0f} %), "
-                               f"{_duration(elapsed)} elapsed, about {_duration(left)} left (last: {name})",
+                               f"{_duration(elapsed)} elapsed, about {_duration(left)} left"
+                               + (f" (last: {name})" if name else ""),
                                highlight=False, soft_wrap=True)
             while self._next_line <= share + 1e-12:
                 self._next_line += _LINE_STEP
@@ -133,3 +135,24 @@ class RunProgress:
                 continue
             self.drain(runs)
             return result
+
+
+class CountProgress:
+    """A ``progress(done, total)`` callback (what the racetrack figures call after each finished
+    group, counting the groups an earlier run kept) shown as a :class:`RunProgress`, opened at its
+    first call: ``with CountProgress("fig7 groups") as progress: run_figure(..., progress=progress)``."""
+
+    def __init__(self, description: str) -> None:
+        self.description, self._bar = description, None
+
+    def __enter__(self) -> "CountProgress":
+        return self
+
+    def __call__(self, done: int, total: int) -> None:
+        if self._bar is None:
+            self._bar = RunProgress(total, self.description, done=done - 1).__enter__()
+        self._bar.advance()
+
+    def __exit__(self, *exc) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)

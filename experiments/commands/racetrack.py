@@ -13,6 +13,7 @@ from experiments.commands.backend import add_backend_arguments, backend_flags, e
 from experiments.argtypes import nonnegative_int, positive_int, preset
 from experiments.output import atomic_write_bytes, atomic_write_text, output_dir, stamp
 from experiments.preflight import check_output_dir
+from experiments.run_progress import CountProgress
 
 QUICK = dict(seeds=1, max_trajectories=2)  # on the tiny test track: a smoke run of the whole pipeline
 FULL = dict(seeds=10, max_trajectories=10)
@@ -102,19 +103,15 @@ def _reproduce(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
 
-    def progress(i: int, total: int) -> None:
-        print(f"\r{args.figure}: {i}/{total} (track, seed, n) groups, {time.perf_counter() - t0:.0f} s",
-              end="", file=sys.stderr, flush=True)
-
     cache = None if (args.quick or args.no_resume) else args.out / ".racetrack-runs"
-    rows = rf.run_figure(args.figure, seeds=seeds, max_trajectories=n_max, tracks=tracks, jobs=jobs,
-                         progress=progress, cache_dir=cache, executor=executor)
-    print(file=sys.stderr)
+    with CountProgress(f"{args.figure} (track, seed, n) groups") as progress:
+        rows = rf.run_figure(args.figure, seeds=seeds, max_trajectories=n_max, tracks=tracks, jobs=jobs,
+                             progress=progress, cache_dir=cache, executor=executor)
     if getattr(args, "diagnose", False):
-        rows += [r for r in rf.run_figure("fig7-diagnostic", seeds=seeds, max_trajectories=n_max, tracks=tracks,
-                                          jobs=jobs, progress=progress, cache_dir=cache, executor=executor)
-                 if r["method"] != "expert"]
-        print(file=sys.stderr)
+        with CountProgress("fig7-diagnostic (track, seed, n) groups") as progress:
+            rows += [r for r in rf.run_figure("fig7-diagnostic", seeds=seeds, max_trajectories=n_max, tracks=tracks,
+                                              jobs=jobs, progress=progress, cache_dir=cache, executor=executor)
+                     if r["method"] != "expert"]
     command = f"apprentice reproduce {args.figure}" + (" --quick" if args.quick else "")
     if not args.quick or args.seeds is not None:
         command += f" --seeds {seeds}"
