@@ -528,6 +528,19 @@ def _line_looks(methods: list[str]) -> dict[str, dict]:
     return looks
 
 
+def _fitted_legend(fig, handles, labels, ncol: int) -> int:
+    """The figure's legend below its panels in at most ``ncol`` columns, as many as fit its width
+    (long labels such as "LPAL with maximum-entropy completion" make columns wide, and a legend
+    wider than the figure is cut at both edges); returns its number of rows."""
+    renderer = fig.canvas.get_renderer()
+    while True:
+        legend = fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+        if ncol == 1 or legend.get_window_extent(renderer).width <= fig.bbox.width:
+            return -(-len(labels) // ncol)
+        legend.remove()
+        ncol -= 1
+
+
 def _figure(rows: list[dict], refs: list[dict]) -> bytes:
     import io
 
@@ -585,8 +598,11 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
             ax.grid(alpha=0.3)
     # one legend below the panels, where it hides no line (every panel has the same entries)
     handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, row_inches * legend_rows / height, 1, 1))
+    fitted_rows = _fitted_legend(fig, handles, labels, ncol)
+    if fitted_rows != legend_rows:  # fewer columns than planned: taller by the extra rows
+        height += row_inches * (max(0, fitted_rows - 2) - max(0, legend_rows - 2))
+        fig.set_size_inches(fig.get_size_inches()[0], height)
+    fig.tight_layout(rect=(0, row_inches * fitted_rows / height, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
