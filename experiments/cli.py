@@ -62,8 +62,8 @@ def _on_sigterm(signum, frame) -> None:
 
 
 def run_interruptible(work):
-    """``(work(), 0)`` with SIGTERM unwinding like Ctrl-C, for a ``python -m`` tool's long part;
-    stopped, ``(None, 143)`` after a one-line ``terminated`` (SIGTERM) or ``(None, 130)`` after
+    """``(work(), 0)`` with SIGTERM unwinding like Ctrl-C, for a command (``main``) or a
+    ``python -m`` tool's long part; stopped, ``(None, 143)`` after a one-line ``terminated`` (SIGTERM) or ``(None, 130)`` after
     ``interrupted`` (Ctrl-C)."""
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
@@ -127,27 +127,20 @@ def main(argv: list[str] | None = None) -> int:
         warnings.formatwarning = _one_line_warning
     parser = build_parser()
     args = parser.parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     previous_hook = sys.unraisablehook
     sys.unraisablehook = lambda hook_args: _redeliver_swallowed(hook_args, previous_hook)
     try:
-        return int(args.func(args) or 0)
+        code, stopped = run_interruptible(lambda: int(args.func(args) or 0))
+        return stopped or code
     except BrokenPipeError:  # the reader went away (`| head`): stop quietly
         sys.stdout = open(os.devnull, "w")
         return 141
-    except Terminated:
-        print("terminated", file=sys.stderr)
-        return 143
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
     except _expected_errors() as exc:  # a clear message, no traceback
         if debug:
             traceback.print_exc()
         print(f"error: {_message(exc)}", file=sys.stderr)
         return 2
     finally:
-        signal.signal(signal.SIGTERM, previous)
         sys.unraisablehook = previous_hook
 
 

@@ -13,6 +13,7 @@ change of either the seed is run again (a stale result is worse than a slow one)
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import sys
@@ -39,6 +40,7 @@ class SeedDone:
     own: list
 
 
+@functools.lru_cache(maxsize=1)  # once per process: every (setting, style) task's tag needs it
 def _source_digest() -> str:
     h = hashlib.sha1()
     for package in _SOURCES:
