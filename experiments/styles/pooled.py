@@ -10,20 +10,31 @@ policy's true style return to the demonstrator's over that column's shared seeds
 in brackets; ``--seeds`` keeps only some), then how many of the method's runs the trust column
 flags (warnings that use no style reward).
 Methods are in the registry's order; a method absent from every file is not listed.
+``--paired`` adds the paired comparisons of ``apprentice reproduce styles`` (each bootstrapped
+learner minus its Monte Carlo counterpart, per seed) on the shared cases, and ``--figure PNG``
+draws them as its figure does (ratio against n per method and style, with the demonstrator's
+line and, where a file's ``styles.md`` beside it names it, the paper's expert's), so slices of a
+grid run by separate commands (n = 1 in one, n = 10 in another) make one figure.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from experiments import registry
-from experiments.output import diagnostic_report_status, markdown_table
+from experiments.output import atomic_write_bytes, diagnostic_report_status, markdown_table
 from experiments.styles.paired_report import read_all
-from experiments.styles.reproduce import is_flagged
+from experiments.styles.reproduce import is_flagged, paired_section
+
+# the heading `apprentice reproduce styles` writes per (setting, style) into its styles.md
+_HEADING = re.compile(r"^## (\S+), style (\S+) \(.*paper's expert: (-?[0-9.]+) of it\)$", re.MULTILINE)
+# the columns the figure's summary averages besides the ratio (read_rows types only ratio, n, seed)
+_NUMERIC = ("feature_distance", "learn_seconds", "learn_cpu_seconds", "finish_rate")
 
 
 def common_cases(rows: list[dict]) -> tuple[list[dict], list[str]]:
@@ -47,13 +58,8 @@ def common_cases(rows: list[dict]) -> tuple[list[dict], list[str]]:
 def pooled_tables(rows: list[dict], n_values: list[int] | None = None, seeds: list[int] | None = None) -> str:
     """Markdown: per setting, mean ratio per method and (style, n) on the shared cases; each
     column's header says over how many seeds."""
-    kept, methods = common_cases(rows)
-    if n_values:
-        wanted_n = set(n_values)
-        kept = [r for r in kept if r["n"] in wanted_n]
-    if seeds is not None:
-        wanted_seeds = set(seeds)
-        kept = [r for r in kept if r["seed"] in wanted_seeds]
+    methods = common_cases(rows)[1]
+    kept = _filtered(rows, n_values, seeds)
     if not kept:
         return "no (setting, style, n, seed) case has every method of these files"
     out = []
@@ -77,11 +83,53 @@ def pooled_tables(rows: list[dict], n_values: list[int] | None = None, seeds: li
     return "\n\n".join(out)
 
 
+def paper_expert_ratios(paths: list[Path]) -> dict[tuple[str, str], float]:
+    """(setting, style) -> the paper's expert's ratio to the demonstrator, from the ``styles.md``
+    beside each CSV (the first file that names it wins); a file without one adds nothing."""
+    out: dict[tuple[str, str], float] = {}
+    for path in paths:
+        md = path.with_suffix(".md")
+        try:
+            text = md.read_text()
+        except (OSError, UnicodeDecodeError):
+            continue
+        for setting, style, ratio in _HEADING.findall(text):
+            out.setdefault((setting, style), float(ratio))
+    return out
+
+
+def pooled_figure(rows: list[dict], paper: dict[tuple[str, str], float], n_values=None, seeds=None) -> bytes:
+    """PNG: the shared cases drawn as ``apprentice reproduce styles`` draws its runs."""
+    from experiments.styles.reproduce import _figure
+
+    kept = _filtered(rows, n_values, seeds)
+    if not kept:
+        raise ValueError("no (setting, style, n, seed) case has every method of these files: nothing to draw")
+    order = {m: i for i, m in enumerate(registry.METHODS)}  # the legend in the registry's order, as the tables
+    numeric = [{**r, **{c: float(r.get(c) or "nan") for c in _NUMERIC}}
+               for r in sorted(kept, key=lambda r: order[r["method"]])]
+    refs = [{"setting": setting, "style": style, "paper_expert_ratio": paper.get((setting, style))}
+            for setting, style in dict.fromkeys((r["setting"], r["style"]) for r in kept)]
+    return _figure(numeric, refs)
+
+
+def _filtered(rows: list[dict], n_values=None, seeds=None) -> list[dict]:
+    kept, _ = common_cases(rows)
+    if n_values:
+        kept = [r for r in kept if r["n"] in set(n_values)]
+    if seeds is not None:
+        kept = [r for r in kept if r["seed"] in set(seeds)]
+    return kept
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.styles.pooled", description=__doc__.splitlines()[0])
     ap.add_argument("csv", nargs="+", type=Path, help="styles.csv files (their rows are pooled)")
     ap.add_argument("--n", nargs="+", type=int, default=None, help="only these numbers of demonstrations")
     ap.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds")
+    ap.add_argument("--paired", action="store_true",
+                    help="add the paired comparisons by seed (bootstrapped minus Monte Carlo learner)")
+    ap.add_argument("--figure", default=None, help="also draw the shared cases into this PNG")
     ap.add_argument("--output", default=None, help="write the tables to this markdown file")
     args = ap.parse_args(argv)
     try:
@@ -98,6 +146,17 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:  # a trust_warnings field that is not a number
         print(f"error: a trust_warnings value in the files is not a count: {e}", file=sys.stderr)
         return 2
+    if args.paired:
+        tables += "\n\n" + "\n".join(paired_section(_filtered(rows, args.n, args.seeds))).rstrip()
+    if args.figure:
+        try:
+            atomic_write_bytes(args.figure, pooled_figure(rows, paper_expert_ratios(args.csv), args.n, args.seeds))
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        except OSError as e:
+            print(f"error: cannot write {args.figure}: {e}", file=sys.stderr)
+            return 2
     return diagnostic_report_status("experiments.styles.pooled", "Every styles method on the cases they share",
                                     __doc__, tables, argv, args.output)
 

@@ -585,7 +585,8 @@ def _figure(rows: list[dict], refs: list[dict]) -> bytes:
                     ax.plot(ns, mean, ms=3, label=registry.method(m).label, **look[m])
                     ax.fill_between(ns, mean - std, mean + std, alpha=0.15, color=look[m]["color"])
             ax.axhline(1.0, color="k", lw=1.2, label="demonstrator")
-            ax.axhline(ref["paper_expert_ratio"], color="grey", ls="--", lw=1, label="paper's expert")
+            if ref.get("paper_expert_ratio") is not None:  # a pooled figure may not know it
+                ax.axhline(ref["paper_expert_ratio"], color="grey", ls="--", lw=1, label="paper's expert")
             ax.set_title(f"{style} ({'MuJoCo' if setting == 'mujoco' else 'discrete racetrack'})", fontsize=10)
             ax.set_xlabel("demonstrations n")
             ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
