@@ -40,7 +40,7 @@ class Paired:
 
 def paired(a: Mapping, b: Mapping, level: float = LEVEL) -> Paired:
     """Differences a[seed] - b[seed] over the seeds both have, with the mean's two-sided
-    ``level`` t-interval (n - 1 degrees of freedom; a single seed gives a zero-width one)."""
+    ``level`` t-interval (seeds - 1 degrees of freedom; a single seed gives a zero-width one)."""
     seeds = tuple(sorted(set(a) & set(b)))
     if not seeds:
         raise ValueError("no seed is common to both learners")
@@ -53,5 +53,5 @@ def paired(a: Mapping, b: Mapping, level: float = LEVEL) -> Paired:
 
 
 INTERVAL_NOTE = (f"Each line gives the per-seed differences (same seed, same demonstrations, same n; seeds in "
-                 f"increasing order), their mean and a {LEVEL:.0%} Student-t interval over the seeds (n - 1 "
+                 f"increasing order), their mean and a {LEVEL:.0%} Student-t interval over the seeds (seeds - 1 "
                  "degrees of freedom). A comparison holds when the whole interval lies above 0.")

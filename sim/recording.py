@@ -236,18 +236,25 @@ class Recorder:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
         os.close(fd)
         self._tmp = Path(tmp)
-        self.rec = rr.RecordingStream(application_id, recording_id=recording_id or str(uuid.uuid4()))
-        self.rec.save(self._tmp)
         self.world: World | None = None
         self.runs: list[str] = []
         self.contents = RecordingContents()
         self._colours: dict[str, tuple[int, int, int]] = {}
         self._loggers: list[RunLogger] = []
         self._closed = False
-        self.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        self.log("/runs", action_context(), static=True)
-        if world is not None:
-            self.log_track(world)
+        self.rec = None
+        # a caller gets no Recorder to abort() if this fails (a SIGTERM while Rerun starts its
+        # file sink, on a busy machine), so the temporary file is removed here
+        try:
+            self.rec = rr.RecordingStream(application_id, recording_id=recording_id or str(uuid.uuid4()))
+            self.rec.save(self._tmp)
+            self.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            self.log("/runs", action_context(), static=True)
+            if world is not None:
+                self.log_track(world)
+        except BaseException:
+            self.abort()
+            raise
 
     def log(self, entity: str, archetype, *, static: bool = False) -> None:
         """``rr.log`` on this recording, noting the entity for the blueprint."""
@@ -369,7 +376,8 @@ class Recorder:
         if not self._closed:
             self._closed = True
             try:
-                self.rec.disconnect()
+                if self.rec is not None:
+                    self.rec.disconnect()
             finally:
                 self._tmp.unlink(missing_ok=True)
 

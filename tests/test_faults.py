@@ -277,6 +277,24 @@ def test_cli_turns_os_errors_into_one_line(tmp_path, capsys):
     assert "Traceback" in err and err.strip().splitlines()[-1].startswith("error:")
 
 
+@pytest.mark.parametrize("fails", ["stream", "track"])
+def test_an_interrupt_while_the_recorder_starts_leaves_no_temporary_file(tmp_path, monkeypatch, fails):
+    # the caller has no Recorder to abort yet: a SIGTERM there (seen once on a busy machine, in
+    # the race below) must not leave the .tmp the recorder had just made
+    world = sim.build_track("tiny")
+    if fails == "stream":
+        def stream(*args, **kwargs):
+            raise KeyboardInterrupt
+        monkeypatch.setattr(sim.recording.rr, "RecordingStream", stream)
+    else:
+        def log_track(self, world):
+            raise KeyboardInterrupt
+        monkeypatch.setattr(sim.Recorder, "log_track", log_track)
+    with pytest.raises(KeyboardInterrupt):
+        sim.Recorder(tmp_path / "run.rrd", world)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_sigterm_mid_race_leaves_nothing_half_written(tmp_path):
     rrd = tmp_path / "out" / "race.rrd"
     cmd = [sys.executable, "-m", "experiments", "race", "--track", "tiny", "--jobs", "1", "--samples", "2",
