@@ -91,6 +91,7 @@ reproduce-styles: $(STAMP)
 	$(PY) -m experiments.styles.lpal_choice --seeds 3 --output results/styles-lpal-choice.md
 	$(PY) -m experiments.styles.aliases --seeds 10 --jobs 2 --race --output results/styles-aliases.md
 	$(PY) -m experiments.styles.basins --seeds 3 --jobs 2 --output results/styles-basins.md
+	$(PY) -m experiments.styles.model_gap --seeds 3 --n 1 10 --output results/styles-model-gap.md
 	$(PY) -m experiments.styles.ties --seeds 3 --output results/styles-ties.md
 	$(PY) -m experiments.styles.segment_ablation --seeds 3 --length 20 --styles cautious keep-right racer --output results/styles-segment-ablation.md
 

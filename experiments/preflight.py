@@ -31,6 +31,16 @@ def check_output_file(path: str | Path, flag: str) -> Path:
     return path
 
 
+def check_track_and_output(track: str, output: str | Path | None) -> None:
+    """A MuJoCo tool's ``--track`` loads and its ``--output`` (if given) can be written; ValueError
+    naming which is wrong (``models.TrackError`` is one)."""
+    import models
+
+    models.load_track(track)
+    if output:
+        check_output_file(output, "--output")
+
+
 def check_output_dir(path: str | Path, flag: str) -> Path:
     """``path`` is, or can be made, a writable directory."""
     if str(path).strip() == "":

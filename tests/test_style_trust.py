@@ -173,3 +173,22 @@ def test_lpal_choice_means_average_each_variant_over_the_seeds():
             ["racer", "0", "Monte Carlo LPAL", "1e-08", "0.9", "0.8", "0.9", "0.9"]]
     assert means(rows) == [["racer", "bootstrapped LPAL", "2", "0.200", "0.200", "0.600", "0.600"],
                            ["racer", "Monte Carlo LPAL", "1", "0.900", "0.800", "0.900", "0.900"]]
+
+
+def test_model_gap_rates_the_style_plan_itself_one_in_the_model(tmp_path, monkeypatch, capsys):
+    from experiments.styles import model_gap
+
+    monkeypatch.setenv("APPRENTICE_CACHE_DIR", str(tmp_path / "cache"))
+    out = tmp_path / "gap.md"
+    # the complete expert policy is the style's own plan: 1 of the plan's value and finish visits
+    assert model_gap.main(["--track", "tiny", "--samples", "3", "--seeds", "1", "--episodes", "3", "--styles", "racer",
+                           "--methods", "complete-policy", "mmp", "--output", str(out)]) == 0
+    text = out.read_text()
+    assert text.startswith("# Style shortfalls in MuJoCo")
+    assert "| racer | 0 | 1 | the complete expert policy | 1.000 | " in text
+    row = next(line for line in text.splitlines() if line.startswith("| racer | 0 | 1 | the complete expert policy"))
+    assert row.split(" | ")[6] == "1.000"
+    assert "| racer | 0 | 1 | Monte Carlo MMP | " in text and "Means over the seeds" in text
+    assert model_gap.main(["--styles", "nope"]) == 2 and "unknown style(s) nope" in capsys.readouterr().err
+    assert model_gap.main(["--output", "/proc/no/such.md"]) == 2
+    assert capsys.readouterr().err.startswith("error: --output /proc/no/such.md")

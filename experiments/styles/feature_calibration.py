@@ -23,11 +23,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-import models
 from experiments.argtypes import positive_int
 from experiments.cli import run_interruptible
 from experiments.output import diagnostic_report_status, markdown_table
-from experiments.preflight import check_output_file
+from experiments.preflight import check_track_and_output
 
 OTHER_EPISODES_SEED = 10_000  # the tracker's own episodes for seed k start at this + 1000 k
 
@@ -87,10 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--output", default=None, help="write the table to this markdown file")
     args = ap.parse_args(argv)
     try:  # before minutes of driving, not after
-        models.load_track(args.track)
-        if args.output:
-            check_output_file(args.output, "--output")
-    except ValueError as e:  # models.TrackError is a ValueError
+        check_track_and_output(args.track, args.output)
+    except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     rows, status = run_interruptible(  # stopped, nothing has been written yet

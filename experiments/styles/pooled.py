@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds")
     ap.add_argument("--paired", action="store_true",
                     help="add the paired comparisons by seed (bootstrapped minus Monte Carlo learner)")
-    ap.add_argument("--figure", default=None, help="also draw the shared cases into this PNG")
+    ap.add_argument("--figure", default=None, metavar="PNG", help="also draw the shared cases into this PNG file")
     ap.add_argument("--output", default=None, help="write the tables to this markdown file")
     args = ap.parse_args(argv)
     try:
@@ -147,7 +147,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: a trust_warnings value in the files is not a count: {e}", file=sys.stderr)
         return 2
     if args.paired:
-        tables += "\n\n" + "\n".join(paired_section(_filtered(rows, args.n, args.seeds))).rstrip()
+        # in (setting, style, n) order: the files' order would put one file's n after another's
+        cases = sorted(_filtered(rows, args.n, args.seeds), key=lambda r: (r["setting"], r["style"], r["n"]))
+        tables += "\n\n" + "\n".join(paired_section(cases)).rstrip()
     if args.figure:
         try:
             atomic_write_bytes(args.figure, pooled_figure(rows, paper_expert_ratios(args.csv), args.n, args.seeds))
