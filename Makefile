@@ -77,6 +77,7 @@ reproduce-styles: $(STAMP)
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --jobs 1 --out results/styles-maxent-mujoco
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 5 10 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 1 --out results/styles-mujoco-n5-10
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 2 3 4 5 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 3 --out results/styles-mujoco-n2-5
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 6 7 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 3 --out results/styles-mujoco-n6-7
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 10 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 3 --out results/styles-mujoco-n10
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --episodes 20 --jobs 3 --out results/styles-mujoco-generalisers
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 1 --out results/styles-servo
@@ -86,7 +87,7 @@ reproduce-styles: $(STAMP)
 	$(PY) -m experiments.styles.pooled results/styles-generalisers-grid/styles.csv results/styles-regression-grid/styles.csv results/styles-lpal-grid/styles.csv results/styles-racetrack-grid/styles.csv results/styles-maxent-racetrack/styles.csv --n 1 2 5 10 --paired --output results/styles-pooled-racetrack-grid.md
 	$(PY) -m experiments.styles.pooled results/styles-generalisers-grid/styles.csv results/styles-regression-grid/styles.csv results/styles-lpal-grid/styles.csv results/styles-racetrack-grid/styles.csv results/styles-maxent-racetrack/styles.csv --figure results/styles-pooled-racetrack-grid.png > /dev/null
 	$(PY) -m experiments.styles.pooled results/styles-mujoco-generalisers/styles.csv results/styles-mujoco/styles.csv results/styles-maxent-mujoco/styles.csv --n 1 --output results/styles-pooled-mujoco.md
-	$(PY) -m experiments.styles.pooled results/styles-mujoco/styles.csv results/styles-maxent-mujoco/styles.csv results/styles-mujoco-n2-5/styles.csv results/styles-mujoco-n10/styles.csv --paired --figure results/styles-pooled-mujoco-grid.png --output results/styles-pooled-mujoco-grid.md
+	$(PY) -m experiments.styles.pooled results/styles-mujoco/styles.csv results/styles-maxent-mujoco/styles.csv results/styles-mujoco-n2-5/styles.csv results/styles-mujoco-n6-7/styles.csv results/styles-mujoco-n10/styles.csv --paired --figure results/styles-pooled-mujoco-grid.png --output results/styles-pooled-mujoco-grid.md
 	$(PY) -m experiments.styles.feature_calibration --seeds 10 --output results/styles-feature-calibration.md
 	$(PY) -m experiments.styles.lpal_choice --seeds 3 --output results/styles-lpal-choice.md
 	$(PY) -m experiments.styles.aliases --seeds 10 --jobs 2 --race --output results/styles-aliases.md
