@@ -34,46 +34,29 @@ FINISH = 2  # the paper basis's finish column (learning.domains.racetrack.FEATUR
 def _style_rows(name: str, seeds: int, ns: tuple[int, ...], methods: tuple[str, ...], *, track: str, samples: int,
                 episodes: int) -> list[list]:
     import abstraction
-    import sim
-    from experiments.mujoco.style_race import _demonstrator_controller
-    from experiments.styles.demonstrator import continuous_env, drive_style, style_domain, style_plan, style_scores
-    from experiments.styles.reproduce import DEMO_SEED, _learn, _stochastic
-    from learning.domains.racetrack_features import state_action_features
+    from experiments.styles.reproduce import DEMO_SEED, MujocoStyle, _learn, _stochastic
     from learning.domains.racetrack_styles import load_style
 
     warnings.simplefilter("ignore", learning.TrustWarning)
-    env = sim.RacetrackEnv(track, max_steps=200)
-    cenv = continuous_env(env)
-    disc = abstraction.Discretizer.for_env(env)
-    _, report = abstraction.estimate_model(env, samples=samples, seed=0, jobs=1)
-    dom = style_domain(report.domain, load_style(name))
-    plan = style_plan(dom)
+    m = MujocoStyle(track, load_style(name), samples=samples, demonstrator="tracker", episodes=episodes)
+    dom, plan, paper_basis = m.dom, m.plan, m.report.domain.mdp
     best = learning.policy_value(dom.mdp, plan, dom.weights)
-    finish = learning.feature_expectations(report.domain.mdp, plan)[FINISH]
-    table = state_action_features(dom.states)
-
-    def demonstrate(episodes: int, seed: int) -> list:  # a fresh tracker per call, as reproduce styles drives
-        return drive_style(cenv, disc, plan, episodes=episodes, seed=seed,
-                           controller=_demonstrator_controller("tracker", plan, disc))
-
-    demonstrator = style_scores(demonstrate(episodes, 0), disc, dom, sa_features=table)
+    finish = learning.feature_expectations(paper_basis, plan)[FINISH]
+    demonstrator = m.score(m.demonstrate(episodes, 0))
     rows = []
     for seed in range(seeds):
-        demos = demonstrate(max(ns), DEMO_SEED + 1000 * seed)
-        pairs = abstraction.discretize_demonstrations(demos, disc)
+        pairs = abstraction.discretize_demonstrations(m.demonstrate(max(ns), DEMO_SEED + 1000 * seed), m.disc)
         for n in ns:
             for method in methods:
                 policy, *_ = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
-                ctl = abstraction.TablePolicy(policy, disc, mode="sample" if _stochastic(method) else "greedy")
-                raced = style_scores(sim.drive(env, ctl, episodes=episodes, seed=0), disc, dom, sa_features=table)
+                raced = m.score(m.race(policy, _stochastic(method)))
                 rows.append([name, str(seed), str(n), registry.method(method).label,
                              f"{learning.policy_value(dom.mdp, policy, dom.weights) / best:.3f}",
                              f"{raced.value / demonstrator.value:.3f}",
-                             f"{learning.feature_expectations(report.domain.mdp, policy)[FINISH] / finish:.3f}",
+                             f"{learning.feature_expectations(paper_basis, policy)[FINISH] / finish:.3f}",
                              f"{raced.finish_rate:.2f}"])
                 print(" | ".join(rows[-1]), flush=True)
-    env.close()
-    cenv.close()
+    m.close()
     return rows
 
 

@@ -116,9 +116,11 @@ def pooled_figure(rows: list[dict], paper: dict[tuple[str, str], float], n_value
 def _filtered(rows: list[dict], n_values=None, seeds=None) -> list[dict]:
     kept, _ = common_cases(rows)
     if n_values:
-        kept = [r for r in kept if r["n"] in set(n_values)]
+        wanted_n = set(n_values)
+        kept = [r for r in kept if r["n"] in wanted_n]
     if seeds is not None:
-        kept = [r for r in kept if r["seed"] in set(seeds)]
+        wanted_seeds = set(seeds)
+        kept = [r for r in kept if r["seed"] in wanted_seeds]
     return kept
 
 

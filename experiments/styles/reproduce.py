@@ -252,37 +252,65 @@ def _racetrack(args, style, ns, kept: dict, seed_done):
     return rows, ref
 
 
+class MujocoStyle:
+    """One style in MuJoCo as ``reproduce styles`` runs it: the track's env (discrete actions) and
+    its continuous twin, the discretiser, the estimated model (``mdp``, ``report``), the style's
+    domain and plan on it, its (state, action) feature table; ``demonstrate``, ``race`` and
+    ``score`` drive, race and score as the reproduction does (``experiments.styles.model_gap``
+    uses the same, so its tables are the reproduction's)."""
+
+    def __init__(self, track: str, style, *, samples: int, demonstrator: str, episodes: int):
+        import abstraction
+        import sim
+        from experiments.styles.demonstrator import continuous_env, style_domain, style_plan
+        from learning.domains.racetrack_features import state_action_features
+
+        self.env = sim.RacetrackEnv(track, max_steps=200)
+        self.cenv = continuous_env(self.env)
+        self.disc = abstraction.Discretizer.for_env(self.env)
+        self.mdp, self.report = abstraction.estimate_model(self.env, samples=samples, seed=0, jobs=1)
+        self.dom = style_domain(self.report.domain, style)
+        self.plan = style_plan(self.dom)
+        self.table = state_action_features(self.dom.states)
+        self.demonstrator, self.episodes = demonstrator, episodes
+
+    def race(self, policy, stochastic: bool = False) -> list:
+        """``episodes`` seeded MuJoCo episodes of a table (sampled for LPAL's mixtures, else greedy)."""
+        import abstraction
+        import sim
+
+        ctl = abstraction.TablePolicy(policy, self.disc, mode="sample" if stochastic else "greedy")
+        return sim.drive(self.env, ctl, episodes=self.episodes, seed=0)
+
+    def score(self, trajs):
+        from experiments.styles.demonstrator import style_scores
+
+        return style_scores(trajs, self.disc, self.dom, sa_features=self.table)
+
+    def demonstrate(self, episodes: int, seed: int) -> list:
+        """The demonstrator's continuous episodes (a fresh controller per call)."""
+        from experiments.mujoco.style_race import _demonstrator_controller
+        from experiments.styles.demonstrator import drive_style
+
+        return drive_style(self.cenv, self.disc, self.plan, episodes=episodes, seed=seed,
+                           controller=_demonstrator_controller(self.demonstrator, self.plan, self.disc))
+
+    def close(self) -> None:
+        self.env.close()
+        self.cenv.close()
+
+
 def _mujoco(args, style, ns, kept: dict, seed_done):
     import abstraction
-    import sim
-    from experiments.mujoco.style_race import _demonstrator_controller, race_flags, style_features
-    from experiments.styles.demonstrator import continuous_env, drive_style, style_domain, style_plan, style_scores
+    from experiments.mujoco.style_race import race_flags, style_features
     from learning.domains.racetrack import TRUE_WEIGHTS
-    from learning.domains.racetrack_features import state_action_features
 
-    env = sim.RacetrackEnv(args.track, max_steps=200)
-    cenv = continuous_env(env)
-    disc = abstraction.Discretizer.for_env(env)
-    mdp, report = abstraction.estimate_model(env, samples=args.samples, seed=0, jobs=1)
-    dom = style_domain(report.domain, style)
-    plan = style_plan(dom)
-    table = state_action_features(dom.states)
-    features = style_features(disc, dom, gamma=dom.mdp.gamma, sa_features=table)
-
-    def race(policy, stochastic=False):
-        ctl = abstraction.TablePolicy(policy, disc, mode="sample" if stochastic else "greedy")
-        return sim.drive(env, ctl, episodes=args.episodes, seed=0)
-
-    def score(trajs):
-        return style_scores(trajs, disc, dom, sa_features=table)
-
-    def demonstrate(episodes, seed):
-        return drive_style(cenv, disc, plan, episodes=episodes, seed=seed,
-                           controller=_demonstrator_controller(args.demonstrator, plan, disc))
-
-    reference = demonstrate(args.episodes, 0)
-    demonstrator = score(reference)
-    paper = score(race(learning.plan(mdp, TRUE_WEIGHTS)))
+    m = MujocoStyle(args.track, style, samples=args.samples, demonstrator=args.demonstrator, episodes=args.episodes)
+    dom, plan = m.dom, m.plan
+    features = style_features(m.disc, dom, gamma=dom.mdp.gamma, sa_features=m.table)
+    reference = m.demonstrate(args.episodes, 0)
+    demonstrator = m.score(reference)
+    paper = m.score(m.race(learning.plan(m.mdp, TRUE_WEIGHTS)))
     ref = {"setting": "mujoco", "style": style.name, "demonstrator_value": demonstrator.value,
            "paper_expert_ratio": paper.value / demonstrator.value, "demonstrator": args.demonstrator}
     rows = []
@@ -291,14 +319,14 @@ def _mujoco(args, style, ns, kept: dict, seed_done):
             rows += kept[seed].rows
             continue
         seed_rows = []
-        demos = demonstrate(max(ns), DEMO_SEED + 1000 * seed)
-        pairs = abstraction.discretize_demonstrations(demos, disc)
+        demos = m.demonstrate(max(ns), DEMO_SEED + 1000 * seed)
+        pairs = abstraction.discretize_demonstrations(demos, m.disc)
         for n in ns:
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates),
                                                      race_trust=True)
-                trajs = race(policy, _stochastic(method))
-                sc = score(trajs)
+                trajs = m.race(policy, _stochastic(method))
+                sc = m.score(trajs)
                 flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma, features=features)
                 seed_rows.append({"setting": "mujoco", "style": style.name, "method": method, "n": n, "seed": seed,
                                   "ratio": sc.value / demonstrator.value, "value": sc.value,
@@ -308,8 +336,7 @@ def _mujoco(args, style, ns, kept: dict, seed_done):
                 run_progress.report(f"mujoco {style.name} {method} n={n} seed {seed}")
         seed_done(seed, seed_rows, [])
         rows += seed_rows
-    env.close()
-    cenv.close()
+    m.close()
     return rows, ref
 
 
