@@ -28,6 +28,12 @@ from .trust import assess, expert_set_regret, q_agreement, warn_if_untrusted
 from .validate import integer, non_negative, one_of, positive, real, vector
 
 OPTIMIZERS = ("dca", "subgradient")
+# unvisited_cost="auto": the two readings of Eq. 9 off the demonstrated states, where pi_E is not
+# observed: no action earns a margin there (0), or every action counts as a deviation (1, as if
+# the empirical policy were 0 there: Ratliff et al.'s loss of a path, which charges every step
+# the example path does not take); the fit keeps the one whose policy agrees best with the
+# demonstrations
+AUTO_UNVISITED_COSTS = (0.0, 1.0)
 SCHEDULES = ("polyak", "sqrt", "harmonic", "constant")
 
 
@@ -165,16 +171,35 @@ def bootstrapped_inputs(mdp: MDP, trajs) -> tuple:
     return expert_fixed(mdp, trajs), v_hat
 
 
-def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost: float, name: str,
+def _chosen(fit: margin.Fit) -> dict:
+    return next(p for p in fit.path if p["rho"] == fit.rho)
+
+
+def _by_agreement(fits: list) -> int:
+    """The index of the fit whose greedy policy takes most demonstrated actions (the rule that
+    picks rho in :func:`learning.margin.fit`): never a degenerate one (w = 0, or tying over half
+    the demonstrated states' actions) while another is not; the first on exact ties."""
+    def key(i):
+        p = _chosen(fits[i])
+        return (not np.any(fits[i].u) or p["ties"] > 0.5, -round(p["agreement"], 12), i)
+    return min(range(len(fits)), key=key)
+
+
+def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost, name: str,
                fixed=None, v_hat=None, aliases: bool = False) -> LearnerResult:
     t0 = time.perf_counter()
-    prob = margin_problem(mdp, demos, expert_set=expert_set, unvisited_cost=unvisited_cost, fixed=fixed, v_hat=v_hat,
-                          aliases=aliases)
-    fit = margin.fit(prob, rho=rho)
+    costs = AUTO_UNVISITED_COSTS if unvisited_cost == "auto" else (float(unvisited_cost),)
+    fits = [margin.fit(margin_problem(mdp, demos, expert_set=expert_set, unvisited_cost=c, fixed=fixed, v_hat=v_hat,
+                                      aliases=aliases), rho=rho) for c in costs]
+    i = _by_agreement(fits)
+    fit = fits[i]
     greedy = solve(mdp, fit.w)
     info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho, "aliases": aliases,
-            "path": fit.path, "plans": fit.plans + 1, "best_loss": fit.path[-1]["objective"]}
-    chosen = next(p for p in fit.path if p["rho"] == fit.rho)
+            "unvisited_cost": costs[i], "path": fit.path, "plans": sum(f.plans for f in fits) + 1,
+            "best_loss": fit.path[-1]["objective"]}
+    if len(fits) > 1:
+        info["unvisited_agreement"] = {c: _chosen(f)["agreement"] for c, f in zip(costs, fits)}
+    chosen = _chosen(fit)
     return _finish(mdp, demos, name, greedy, fit.w, len(fit.history), fit.history, t0, info, fit.converged,
                    chosen["objective"])
 
@@ -191,7 +216,7 @@ def _finish(mdp: MDP, demos, name, greedy, w, its, history, t0, info, converged,
 def mmp(
     mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0,
     step: float = 10.0, schedule: str = "sqrt", iterations: int = 50, normalize: bool = True, tol: float = 1e-9,
-    w0=None, unvisited_cost: float = 0.0, expert_scale="occupancy", aliases: bool = False,
+    w0=None, unvisited_cost: float | str = 0.0, expert_scale="occupancy", aliases: bool = False,
 ) -> LearnerResult:
     """Monte Carlo MMP (Eqs. 8-10): the expert's counts are the Eq. 13 estimate v_hat.
 
@@ -205,7 +230,9 @@ def mmp(
     with ``schedule`` 'sqrt' (step/sqrt(t)), 'harmonic' (step/t), 'constant', or 'polyak'
     (length step * loss / |g|); ``normalize`` divides the subgradient by its norm;
     ``iterations`` caps the loop; ``w0`` starts it. ``unvisited_cost`` is the deviation cost
-    l on states the expert never visited (0 by default, see ``deviation_cost``); ``aliases=True``
+    l on states the expert never visited (0 by default, see ``deviation_cost``; ``"auto"``, with
+    ``optimizer="dca"``: fits with 0 and with 1 and keeps the one whose policy agrees best with
+    the demonstrated actions, see :data:`AUTO_UNVISITED_COSTS`); ``aliases=True``
     does not charge an action its demonstrated action's alias (same transitions and features,
     see ``deviation_cost``; off by default, Eq. 9 as written). Returns the
     optimal policy for the weights found and a :class:`learning.trust.Trust` in ``.trust``
@@ -235,7 +262,7 @@ def mmp(
 
 def bootstrapped_mmp(
     mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
-    iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float = 0.0,
+    iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float | str = 0.0,
     initial=None, aliases: bool = False,
 ) -> LearnerResult:
     """Analytically bootstrapped MMP (Eq. 17).
@@ -250,7 +277,8 @@ def bootstrapped_mmp(
     exact policy iteration with the demonstrated states fixed), options as for ``mmp``.
     ``initial``: the start distribution both values of Eq. 17 are taken from (None: the
     model's alpha; "demonstrations": the demonstrations' first states, see
-    :func:`learning.mdp.with_initial`). ``aliases``: as for ``mmp`` (off by default).
+    :func:`learning.mdp.with_initial`). ``aliases`` and ``unvisited_cost`` (``"auto"`` included): as
+    for ``mmp``.
     """
     mdp = with_initial(mdp, demos, initial)
     trajs = mdp.check_demonstrations(demos)
@@ -281,6 +309,12 @@ def _check_optimizer(mdp: MDP, optimizer: str, rho, q, lam, step, schedule, iter
     one_of("optimizer", optimizer, OPTIMIZERS)
     if rho is not None:
         positive("rho", rho)
+    if isinstance(unvisited_cost, str):
+        if unvisited_cost != "auto":
+            raise ValueError(f"unvisited_cost must be a number or 'auto', got {unvisited_cost!r}")
+        if optimizer != "dca":
+            raise ValueError("unvisited_cost='auto' chooses between fits, so it needs optimizer='dca'")
+        unvisited_cost = 0.0
     _check_options(q, lam, step, schedule, iterations, tol, unvisited_cost)
     if w0 is not None:
         vector("w0", w0, mdp.n_features)

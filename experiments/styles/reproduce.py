@@ -46,6 +46,7 @@ from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
 from learning.domains.racetrack_styles import load_style, style_names
 
 SETTINGS = ("racetrack", "mujoco")
+UNVISITED_COSTS = ("0", "1", "auto")  # --unvisited-cost (learning.mmp.AUTO_UNVISITED_COSTS)
 DEFAULT_METHODS = tuple(e.method.name for e in registry.MUJOCO_FIG7)  # Fig. 7's four learners
 QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
 FULL = dict(seeds=10, max_trajectories=10, episodes=20)
@@ -79,6 +80,10 @@ def register(reproduce_subparsers) -> None:
     p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
                    help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
+    p.add_argument("--unvisited-cost", choices=UNVISITED_COSTS, default=None,
+                   help="the MMP learners' Eq. 9 margin on states no demonstration visits: 0 (learning's "
+                        "default), 1 (every action there counts as a deviation), or auto (fit both, keep the "
+                        "one whose policy takes more demonstrated actions)")
     p.add_argument("--jobs", type=positive_int, default=1,
                    help="worker processes, one (setting, style) each (default 1)")
     p.add_argument("--out", type=Path, default=None,
@@ -192,16 +197,23 @@ def _stochastic(method: str) -> bool:
     return registry.method(method).learner in (learning.lpal, learning.bootstrapped_lpal)
 
 
-def _learn(method: str, mdp, demos, ctx, *, race_trust: bool = False):
+def learner_options(method: str, unvisited_cost: str | None) -> dict:
+    """The options ``--unvisited-cost`` gives ``method`` (only the MMP learners take one)."""
+    if unvisited_cost is None or registry.method(method).learner not in (learning.mmp, learning.bootstrapped_mmp):
+        return {}
+    return {"unvisited_cost": unvisited_cost if unvisited_cost == "auto" else float(unvisited_cost)}
+
+
+def _learn(method: str, mdp, demos, ctx, *, race_trust: bool = False, options: dict | None = None):
     """``(policy, wall seconds, CPU seconds, trust warnings' messages)`` with learning's defaults
-    (nothing tuned per style); CPU seconds are this process's, what the run costs on an idle core.
+    (nothing tuned per style) or ``options``; CPU seconds are this process's, what the run costs on an idle core.
     The messages are the learner's ``TrustWarning`` lines, or with ``race_trust`` its trust report
     judged again as ``apprentice race`` judges it (``experiments.mujoco.job.learned_trust``)."""
     m = registry.method(method)
     cpu = time.process_time()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", learning.TrustWarning)
-        out = m.learn(mdp, demos, ctx, {})
+        out = m.learn(mdp, demos, ctx, options or {})
     cpu = time.process_time() - cpu
     if race_trust:
         from experiments.mujoco.job import learned_trust
@@ -235,7 +247,8 @@ def _racetrack(args, style, ns, kept: dict, seed_done):
         for n in ns:
             seed_own.append(not policy_fit(dom.mdp, demos[:n], plan, seed=seed).fits)
             for method in args.methods:
-                policy, secs, cpu, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates))
+                policy, secs, cpu, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates),
+                                                     options=learner_options(method, args.unvisited_cost))
                 fit = policy_fit(dom.mdp, demos[:n], policy, seed=seed)
                 v = learning.policy_value(dom.mdp, policy, dom.weights)
                 mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
@@ -324,7 +337,7 @@ def _mujoco(args, style, ns, kept: dict, seed_done):
         for n in ns:
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates),
-                                                     race_trust=True)
+                                                     race_trust=True, options=learner_options(method, args.unvisited_cost))
                 trajs = m.race(policy, _stochastic(method))
                 sc = m.score(trajs)
                 flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma, features=features)

@@ -53,6 +53,8 @@ def _source_digest() -> str:
 def options_tag(args, setting: str, ns: list[int]) -> str:
     """The digest a seed's file carries: the options its numbers depend on, and the code."""
     options = {"track": args.track, "n": list(ns), "methods": list(args.methods)}
+    if getattr(args, "unvisited_cost", None) is not None:  # absent: the tags of runs made before the option
+        options["unvisited_cost"] = args.unvisited_cost
     if setting == "racetrack":
         options["demo_length"] = args.demo_length
     else:
