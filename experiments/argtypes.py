@@ -33,3 +33,16 @@ def preset(explicit: int | None, quick: bool, quick_value: int, full_value: int)
     if explicit is not None:
         return explicit
     return quick_value if quick else full_value
+
+
+# --unvisited-cost: the MMP learners' Eq. 9 margin off the demonstrated states
+# (learning.mmp.AUTO_UNVISITED_COSTS; experiments.registry.learner_options maps it)
+UNVISITED_COSTS = ("0", "1", "auto")
+
+
+def add_unvisited_cost_argument(parser) -> None:
+    """``--unvisited-cost`` for the commands that run the MMP learners (default: learning's)."""
+    parser.add_argument("--unvisited-cost", choices=UNVISITED_COSTS, default=None,
+                        help="the MMP learners' Eq. 9 margin on states no demonstration visits: 0 (learning's "
+                             "default), 1 (every action there counts as a deviation), or auto (fit both, keep the "
+                             "one whose policy takes more demonstrated actions); see docs/race.md")

@@ -10,6 +10,7 @@ import csv
 import datetime as _dt
 import io
 import os
+import shlex
 import platform
 import sys
 from pathlib import Path
@@ -83,7 +84,7 @@ def output_dir(chosen: str | Path | None, *, quick: bool, name: str) -> Path:
 def diagnostic_report(module: str, title: str, doc: str, table: str, argv, output: str | None) -> None:
     """Print a diagnostic's table; with ``output``, write it with its title, stamp and the
     module docstring's explanation (all but its first two lines)."""
-    command = f"python -m {module} " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = f"python -m {module} " + shlex.join(argv if argv is not None else sys.argv[1:])
     if output:  # first: a reader of the printout that goes away (`| head`) must not cost the file
         atomic_write_text(output, f"# {title}\n\n{stamp(command.strip())}\n\n{doc.split(chr(10), 2)[2].strip()}\n\n{table}\n")
     try:

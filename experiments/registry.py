@@ -186,6 +186,14 @@ KNN, KNN_EUCLIDEAN, SOFT_LOCAL_HOMOMORPHISM, MAXIMUM_ENTROPY, REGRESSION, COMPLE
 (LPAL_KNN, LPAL_KNN_EUCLIDEAN, LPAL_SOFT_LOCAL_HOMOMORPHISM, LPAL_MAXIMUM_ENTROPY, LPAL_REGRESSION,
  LPAL_COMPLETE_POLICY) = (METHODS[f"lpal+{g.name}"] for g in (
     KNN, KNN_EUCLIDEAN, SOFT_LOCAL_HOMOMORPHISM, MAXIMUM_ENTROPY, REGRESSION, COMPLETE_POLICY))
+def learner_options(method: str, unvisited_cost: str | None) -> dict:
+    """The options a reproduction's ``--unvisited-cost`` gives ``method``: only the MMP learners
+    take one (Eq. 9's margin off the demonstrated states); None leaves learning's default."""
+    if unvisited_cost is None or METHODS[method].learner not in (learning.mmp, learning.bootstrapped_mmp):
+        return {}
+    return {"unvisited_cost": unvisited_cost if unvisited_cost == "auto" else float(unvisited_cost)}
+
+
 DEFAULT_METHOD = BOOTSTRAPPED_MMP  # ``apprentice race``'s learner
 COMPARED = MMP  # raced beside it (``results.json`` key: its ``key``)
 ALIASES = {"monte-carlo-mmp": "mmp", "monte-carlo-lpal": "lpal", "boot-mmp": "bootstrapped-mmp",

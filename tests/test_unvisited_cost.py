@@ -78,7 +78,7 @@ def test_auto_learns_the_cautious_style_from_one_demonstration():
 
 def test_reproduce_styles_passes_the_cost_to_the_mmp_learners_only():
     from experiments.styles import seed_cache
-    from experiments.styles.reproduce import learner_options
+    from experiments.registry import learner_options
 
     assert learner_options("bootstrapped-mmp", "auto") == {"unvisited_cost": "auto"}
     assert learner_options("mmp", "1") == {"unvisited_cost": 1.0}
@@ -87,3 +87,31 @@ def test_reproduce_styles_passes_the_cost_to_the_mmp_learners_only():
     args = SimpleNamespace(track="racetrack-1", methods=["mmp"], demo_length=None, unvisited_cost=None)
     plain = seed_cache.options_tag(args, "racetrack", [1])
     assert seed_cache.options_tag(SimpleNamespace(**{**vars(args), "unvisited_cost": "1"}), "racetrack", [1]) != plain
+
+
+def _styles_csv(path, ratios, *, method="bootstrapped-mmp", warnings=0):
+    from experiments.output import csv_text
+    from experiments.styles.reproduce import FIELDS
+
+    rows = [{"setting": "mujoco", "style": "racer", "method": method, "n": 1, "seed": s, "ratio": r, "value": 1.0,
+             "demonstrator_value": 1.0, "feature_distance": 0.0, "learn_seconds": 1.0, "learn_cpu_seconds": 1.0,
+             "finish_rate": 1.0 if r > 0.5 else 0.0, "fit_p_value": float("nan"), "trust_warnings": warnings,
+             "race_warnings": 0, "trust_reasons": ""} for s, r in enumerate(ratios)]
+    path.write_text("# a test\n" + csv_text(rows, FIELDS))
+    return path
+
+
+def test_option_ablation_pairs_the_variant_with_the_default_by_seed(tmp_path, capsys):
+    from experiments.styles.option_ablation import main
+
+    base = _styles_csv(tmp_path / "base.csv", [0.2, 0.4, 0.3], warnings=1)
+    var = _styles_csv(tmp_path / "var.csv", [0.9, 1.0, 0.95, 0.7])  # seed 3 has no baseline: left out
+    out = tmp_path / "ablation.md"
+    assert main(["--baseline", str(base), "--variant", str(var), "--option", "--unvisited-cost auto",
+                 "--output", str(out)]) == 0
+    text = out.read_text()
+    assert "| mujoco | racer | 1 | bootstrapped MMP | 3 | 0.300 | 0.950 | +0.700, +0.600, +0.650 | +0.650 [" in text
+    assert "| yes | 0.00 / 1.00 | 3 / 0 |" in text
+    other = _styles_csv(tmp_path / "other.csv", [0.5], method="mmp")
+    assert main(["--baseline", str(other), "--variant", str(var), "--option", "x"]) == 2
+    assert "share no" in capsys.readouterr().err

@@ -14,6 +14,10 @@ from experiments.output import markdown_table
 TITLE = "Style learners on the rich basis (issue 17)"
 TARGET = 10.0  # seconds per learning run on racetrack-1 with the rich basis
 METHODS = (registry.BOOTSTRAPPED_MMP, registry.MMP, registry.BOOTSTRAPPED_MAXENT_IRL, registry.MAXENT_IRL)
+# (learner, options) rows: the defaults, then the MMP learners with Eq. 9's margin off the
+# demonstrated states (learning.mmp's unvisited_cost, not the default yet)
+ROWS = tuple((m, {}) for m in METHODS) + tuple(
+    (m, {"unvisited_cost": c}) for c in (1.0, "auto") for m in (registry.BOOTSTRAPPED_MMP, registry.MMP))
 
 
 def run(quick: bool) -> str:
@@ -36,19 +40,20 @@ def run(quick: bool) -> str:
                                         for seed in seeds]))
     for name, dom, plan, per_seed in cases:
         k = dom.mdp.n_features
-        for m in METHODS:
+        for m, options in ROWS:
             wall, cpu, plans = [], [], []
             for demos in per_seed:
                 c0 = time.process_time()
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", learning.TrustWarning)
-                    out = m.learner(dom.mdp, demos)  # the registry's learner with its defaults
+                    out = m.learner(dom.mdp, demos, **options)  # the registry's learner, its defaults unless given
                 cpu.append(time.process_time() - c0)
                 wall.append(out.seconds)
                 # MMP counts its exact plans, MaxEnt IRL its soft policy-iteration solves
                 plans.append(out.info["plans"] if "plans" in out.info else out.info["soft_solves"])
             worst = max(max(wall), max(cpu))
-            rows.append([name, m.label, k, f"{np.mean(wall):.3g}", f"{np.mean(cpu):.3g}", f"{np.mean(plans):.0f}",
+            label = m.label + "".join(f" ({key}={value})" for key, value in options.items())
+            rows.append([name, label, k, f"{np.mean(wall):.3g}", f"{np.mean(cpu):.3g}", f"{np.mean(plans):.0f}",
                          f"{1000 * np.sum(cpu) / max(np.sum(plans), 1):.0f}", TARGET,
                          "yes" if worst <= TARGET else "**no**"])
     return (_header(seeds, load0) + markdown_table(
@@ -85,7 +90,7 @@ def _other_methods(cases) -> str:
 def _header(seeds, load0) -> str:
     return (f"Seconds per learning run on racetrack-1 (5900 states, the analytic model) with the rich basis, one "
             f"demonstration of 20 steps from each style's optimal policy, seeds {', '.join(map(str, seeds))}; "
-            f"learning's defaults. Load average {os.getloadavg()[0]:.1f} at the end ({load0:.1f} at the start): "
+            f"learning's defaults unless a row names an option. Load average {os.getloadavg()[0]:.1f} at the end ({load0:.1f} at the start): "
             f"wall seconds grow with the load, CPU seconds (this process) are what a run costs on an idle core. "
             f"`exact plans`: policy-iteration solves of the run (the cutting planes' loss-augmented plans, the "
             f"expert-consistent plans of DCA, the greedy plan per rho; for the MaxEnt learners, their soft "

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from experiments.commands.backend import add_backend_arguments, executor_from
-from experiments.argtypes import nonnegative_int, positive_int
+from experiments.argtypes import add_unvisited_cost_argument, nonnegative_int, positive_int
 
 
 def register(subparsers) -> None:
@@ -50,6 +50,7 @@ def register(subparsers) -> None:
                         "(tracker, default), with continuous commands at every physics step (servo), "
                         "or as the discrete table (table)")
     p.add_argument("--no-compare", action="store_true", help="do not race Monte Carlo MMP beside the chosen method")
+    add_unvisited_cost_argument(p)
     p.add_argument("--resolution", type=int, default=1,
                    help="discrete cells per map cell and axis (default 1, the paper's grid; 2 is four times the states)")
     add_backend_arguments(p)
@@ -76,6 +77,7 @@ def register_reproduce(reproduce_subparsers) -> None:
     p.add_argument("--methods", nargs="+", default=None, help="subset of the Fig. 7 methods (keys)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/; with --quick runs/mujoco-quick/, not committed)")
+    add_unvisited_cost_argument(p)
     p.add_argument("--from-csv", type=Path, default=None, metavar="CSV",
                    help="no run: rewrite mujoco.md and mujoco.png from a finished run's mujoco.csv (into --out, "
                         "default beside the CSV); the model is the run's, loaded from the cache")
@@ -108,7 +110,7 @@ def _race(args: argparse.Namespace) -> int:
         rerun=args.rerun, policy_mode=args.policy, holdout_pairs=args.holdout_pairs, compare=not args.no_compare,
         resolution=args.resolution,
         executor=executor_from(args, args.jobs) if args.backend == "ray" else None,
-        model=args.model, actions=args.actions, force_size=args.force_size,
+        model=args.model, actions=args.actions, force_size=args.force_size, unvisited_cost=args.unvisited_cost,
     )
     if args.style:
         from experiments.mujoco.style_race import run_style_race, style_summary_table

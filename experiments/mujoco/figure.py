@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments import registry
-from experiments.output import csv_text, output_dir
+from experiments.output import COMMITTED, csv_text, output_dir
 
 METHODS = registry.MUJOCO_FIG7
 # results keys of the methods this module's claims name
@@ -94,7 +94,7 @@ def _group(args) -> list[dict]:
     import sim
     from abstraction.evaluation import predict_episode
 
-    track, samples, seed, n, n_max, episodes, keys = args
+    track, samples, seed, n, n_max, episodes, keys, unvisited_cost = args
     env, disc, mdp, report, expert = _setup(track, samples)
     demos = _demos(track, samples, seed, n_max)[:n]
     ctx = registry.Context(expert_policy=expert, coordinates=report.domain.coordinates)
@@ -103,7 +103,8 @@ def _group(args) -> list[dict]:
         if entry.key not in keys:
             continue
         t0 = time.process_time()
-        learned = entry.learn(mdp, demos, ctx)
+        learned = entry.method.learn(mdp, demos, ctx, {**entry.options,
+                                                      **registry.learner_options(entry.method.name, unvisited_cost)})
         policy, weights = learned.policy, learned.weights
         seconds = time.process_time() - t0
         run_seed = episode_seed(seed)
@@ -225,7 +226,7 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpa
         f"per step, finish rate {expert['finish_rate']:.2f}.", "",
         markdown_table(["method", "n", "seeds", "reward/step (mean ± sd)", "/ expert", "steps", "walls/step",
                         "finish rate", "learn CPU s"], table), "",
-        *_targets(summary, expert, rows),
+        *_targets(summary, expert, rows, line),
         "## What differs from the paper, and why", "",
         "* The model is not given: it is estimated from one-period MuJoCo rollouts (`abstraction.estimate_model`, "
         f"{model['samples_per_pair']} samples per pair; held-out TV {model['holdout_tv_mean']:.3f} against 50 fresh "
@@ -243,8 +244,9 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpa
         "methods are paired on the episodes (`experiments/mujoco/n_gap.py` splits a difference into the "
         "episodes' part and the policies').",
         "* The paper's \"off-roads per step\" is our wall contacts per step (sim's reward-0 event).",
-        "* MMP runs with the learners' defaults: cutting planes and DCA on the regularised loss of Eqs. 8/17, "
-        "the regulariser chosen by agreement with the demonstrated actions (`learning.margin`); no step constant.",
+        f"* MMP runs with the learners' defaults{_option_note(line)}: cutting planes and DCA on the regularised loss "
+        "of Eqs. 8/17, the regulariser chosen by agreement with the demonstrated actions (`learning.margin`); no "
+        "step constant.",
         "* Demonstrations are the expert's MuJoCo episodes cut to the paper's 20 steps (racetrack 1). The expert's "
         f"MuJoCo lap takes {expert['steps_to_finish']:.0f} steps, so a demonstration stops before the finish: the "
         "finish feature is never demonstrated (`apprentice race` demonstrates whole episodes instead).",
@@ -264,7 +266,13 @@ def _zero_weights(r: dict) -> bool:
     return bool(r["weights"]) and not any(float(x) for x in str(r["weights"]).split())
 
 
-def _targets(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
+def _option_note(line: str) -> str:
+    """", but with --unvisited-cost X" when the stamp's command gave the MMP learners that option."""
+    found = re.search(r"--unvisited-cost ([^\s`]+)", line)
+    return f", but with `--unvisited-cost {found.group(1)}` (Eq. 9's margin off the demonstrated states)" if found else ""
+
+
+def _targets(summary: dict, expert: dict, rows: list[dict], line: str = "") -> list[str]:
     """Bootstrapped MMP against its targets: finish rate and share of the expert at every n,
     the largest n not below n = 1, no run with w = 0."""
     ns = sorted(n for (m, n) in summary if m == BOOT_MMP)
@@ -287,7 +295,8 @@ def _targets(summary: dict, expert: dict, rows: list[dict]) -> list[str]:
     runs = [r for r in rows if r["method"] == BOOT_MMP]
     zero = [r for r in runs if _zero_weights(r)]
     lines = [
-        "## Targets (bootstrapped MMP, the learners' default)", "",
+        "## Targets (bootstrapped MMP, the learners' default" + (", here with an option" if _option_note(line) else "")
+        + ")", "",
         f"Finish rate >= {TARGET_FINISH} (mean over seeds) and >= {TARGET_RATIO} of the expert's reward per step at "
         f"every n; n = {ns[-1]} not below n = {ns[0]}; no run with w = 0.", "",
         markdown_table(["n", "seeds", "finish rate (mean)", "worst seed's", f">= {TARGET_FINISH}", "/ expert",
@@ -409,7 +418,9 @@ def reproduce(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     # Estimate (or load) once, before the workers: they load it from the shared cache.
     _, _, _, model_report, _ = _setup(args.track, args.samples, executor if executor.parallel else None)
-    groups = [(args.track, args.samples, s, n, n_max, episodes, keys) for s in range(seeds) for n in range(1, n_max + 1)]
+    unvisited_cost = getattr(args, "unvisited_cost", None)
+    groups = [(args.track, args.samples, s, n, n_max, episodes, keys, unvisited_cost)
+              for s in range(seeds) for n in range(1, n_max + 1)]
     command = "apprentice reproduce mujoco" + (" --quick" if args.quick else "")
     for flag, key, value in (("--seeds", "seeds", seeds), ("--max-trajectories", "max_trajectories", n_max),
                              ("--episodes", "episodes", episodes)):
@@ -419,6 +430,10 @@ def reproduce(args: argparse.Namespace) -> int:
         command += f" --track {args.track}"
     if args.methods:
         command += " --methods " + " ".join(keys)
+    if unvisited_cost is not None:
+        command += f" --unvisited-cost {unvisited_cost}"
+    if not args.quick and Path(args.out).resolve() != COMMITTED.resolve():
+        command += f" --out {args.out}"  # the stamp must regenerate this file, not results/mujoco.md
     command += backend_flags(args)
     line = stamp(command)
     expert = _expert_row(args.track, args.samples, episodes, seeds)

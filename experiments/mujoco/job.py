@@ -75,6 +75,7 @@ class RaceConfig:
     resolution: int = 1  # discrete cells per map cell and axis (abstraction.Discretizer)
     executor: Any = None  # sim.executor.Executor of the model's rollouts (None: in this process, jobs threads)
     force_size: bool = False  # skip the memory guard before the estimate
+    unvisited_cost: str | None = None  # the MMP learners' Eq. 9 margin off the demonstrations (None: learning's)
 
     def validate(self) -> None:
         if self.demos < 1 and self.demonstrations is None:
@@ -436,7 +437,7 @@ def _learn(cfg: RaceConfig, chosen, mdp, shown: Demonstrations, ctx: Context, st
             t0, c0 = time.perf_counter(), time.process_time()
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", learning.TrustWarning)
-                out = m.learn(mdp, shown.pairs, ctx)
+                out = m.learn(mdp, shown.pairs, ctx, registry.learner_options(m.name, cfg.unvisited_cost))
             seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
             for w in caught:  # pass the other warnings on; the trust report is judged again below
                 if not issubclass(w.category, learning.TrustWarning):

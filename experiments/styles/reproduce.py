@@ -39,14 +39,13 @@ import learning
 from experiments import registry, run_progress
 from experiments.preflight import check_output_dir
 from experiments.styles import seed_cache
-from experiments.argtypes import positive_int, preset
+from experiments.argtypes import add_unvisited_cost_argument, positive_int, preset
 from experiments.output import atomic_write_bytes, atomic_write_text, csv_text, markdown_table, output_dir, stamp
 from learning.policy_fit import FIT_ALPHA, policy_fit
 from learning.domains.racetrack_metrics import PAPER_DEMO_LENGTH
 from learning.domains.racetrack_styles import load_style, style_names
 
 SETTINGS = ("racetrack", "mujoco")
-UNVISITED_COSTS = ("0", "1", "auto")  # --unvisited-cost (learning.mmp.AUTO_UNVISITED_COSTS)
 DEFAULT_METHODS = tuple(e.method.name for e in registry.MUJOCO_FIG7)  # Fig. 7's four learners
 QUICK = dict(seeds=1, max_trajectories=2, episodes=5)
 FULL = dict(seeds=10, max_trajectories=10, episodes=20)
@@ -80,10 +79,7 @@ def register(reproduce_subparsers) -> None:
     p.add_argument("--samples", type=positive_int, default=20, help="rollouts per (state, action) for the model (default 20)")
     p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS),
                    help=f"registry method names (default {' '.join(DEFAULT_METHODS)})")
-    p.add_argument("--unvisited-cost", choices=UNVISITED_COSTS, default=None,
-                   help="the MMP learners' Eq. 9 margin on states no demonstration visits: 0 (learning's "
-                        "default), 1 (every action there counts as a deviation), or auto (fit both, keep the "
-                        "one whose policy takes more demonstrated actions)")
+    add_unvisited_cost_argument(p)
     p.add_argument("--jobs", type=positive_int, default=1,
                    help="worker processes, one (setting, style) each (default 1)")
     p.add_argument("--out", type=Path, default=None,
@@ -197,13 +193,6 @@ def _stochastic(method: str) -> bool:
     return registry.method(method).learner in (learning.lpal, learning.bootstrapped_lpal)
 
 
-def learner_options(method: str, unvisited_cost: str | None) -> dict:
-    """The options ``--unvisited-cost`` gives ``method`` (only the MMP learners take one)."""
-    if unvisited_cost is None or registry.method(method).learner not in (learning.mmp, learning.bootstrapped_mmp):
-        return {}
-    return {"unvisited_cost": unvisited_cost if unvisited_cost == "auto" else float(unvisited_cost)}
-
-
 def _learn(method: str, mdp, demos, ctx, *, race_trust: bool = False, options: dict | None = None):
     """``(policy, wall seconds, CPU seconds, trust warnings' messages)`` with learning's defaults
     (nothing tuned per style) or ``options``; CPU seconds are this process's, what the run costs on an idle core.
@@ -248,7 +237,7 @@ def _racetrack(args, style, ns, kept: dict, seed_done):
             seed_own.append(not policy_fit(dom.mdp, demos[:n], plan, seed=seed).fits)
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, demos[:n], registry.Context(plan, dom.coordinates),
-                                                     options=learner_options(method, args.unvisited_cost))
+                                                     options=registry.learner_options(method, args.unvisited_cost))
                 fit = policy_fit(dom.mdp, demos[:n], policy, seed=seed)
                 v = learning.policy_value(dom.mdp, policy, dom.weights)
                 mu = learning.feature_expectations(dom.mdp, policy) - learning.feature_expectations(dom.mdp, plan)
@@ -337,7 +326,7 @@ def _mujoco(args, style, ns, kept: dict, seed_done):
         for n in ns:
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates),
-                                                     race_trust=True, options=learner_options(method, args.unvisited_cost))
+                                                     race_trust=True, options=registry.learner_options(method, args.unvisited_cost))
                 trajs = m.race(policy, _stochastic(method))
                 sc = m.score(trajs)
                 flags = race_flags(trajs, reference, demos[:n], gamma=dom.mdp.gamma, features=features)
