@@ -61,6 +61,7 @@ reproduce: $(STAMP)
 	$(VENV)/bin/apprentice reproduce fig5 --jobs 2
 	$(VENV)/bin/apprentice reproduce fig7 --diagnose --jobs 2
 	$(VENV)/bin/apprentice reproduce mujoco
+	$(VENV)/bin/apprentice reproduce mujoco --seeds 10 --max-trajectories 10 --episodes 20 --unvisited-cost 1 --out results/mujoco-unvisited-1
 
 # The driving-style files of results/ (issue 17; many hours on 2 cores), each stamped
 # with its own command; results/styles-discussion.md reads them.
@@ -80,6 +81,11 @@ reproduce-styles: $(STAMP)
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 6 7 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 3 --out results/styles-mujoco-n6-7
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 8 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 3 --out results/styles-mujoco-n8
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 10 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 3 --out results/styles-mujoco-n10
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 20 --n 1 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --jobs 3 --out results/styles-mujoco-unvisited-1
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-mmp mmp --unvisited-cost auto --episodes 20 --jobs 3 --out results/styles-mujoco-unvisited-auto
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 10 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --jobs 3 --out results/styles-mujoco-n10-unvisited-1
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --n 1 5 10 --methods bootstrapped-mmp mmp --unvisited-cost 1 --jobs 3 --out results/styles-racetrack-unvisited-1
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --n 1 5 10 --methods bootstrapped-mmp mmp --unvisited-cost auto --jobs 3 --out results/styles-racetrack-unvisited-auto
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --episodes 20 --jobs 3 --out results/styles-mujoco-generalisers
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 1 --out results/styles-servo
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --demonstrator servo --jobs 1 --out results/styles-maxent-servo
@@ -95,6 +101,9 @@ reproduce-styles: $(STAMP)
 	$(PY) -m experiments.styles.basins --seeds 3 --jobs 2 --output results/styles-basins.md
 	$(PY) -m experiments.styles.model_gap --seeds 3 --n 1 10 --output results/styles-model-gap.md
 	$(PY) -m experiments.styles.ties --seeds 3 --output results/styles-ties.md
+	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco/styles.csv results/styles-mujoco-n10/styles.csv results/styles-racetrack-grid/styles.csv --variant results/styles-mujoco-unvisited-1/styles.csv results/styles-mujoco-n10-unvisited-1/styles.csv results/styles-racetrack-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1.md
+	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco/styles.csv results/styles-racetrack-grid/styles.csv --variant results/styles-mujoco-unvisited-auto/styles.csv results/styles-racetrack-unvisited-auto/styles.csv --option "--unvisited-cost auto" --output results/styles-unvisited-auto.md
+	$(PY) -m experiments.styles.unvisited_probe --output results/styles-unvisited-probe.md
 	$(PY) -m experiments.styles.segment_ablation --seeds 3 --length 20 --styles cautious keep-right racer --output results/styles-segment-ablation.md
 
 clean:
