@@ -186,6 +186,8 @@ KNN, KNN_EUCLIDEAN, SOFT_LOCAL_HOMOMORPHISM, MAXIMUM_ENTROPY, REGRESSION, COMPLE
 (LPAL_KNN, LPAL_KNN_EUCLIDEAN, LPAL_SOFT_LOCAL_HOMOMORPHISM, LPAL_MAXIMUM_ENTROPY, LPAL_REGRESSION,
  LPAL_COMPLETE_POLICY) = (METHODS[f"lpal+{g.name}"] for g in (
     KNN, KNN_EUCLIDEAN, SOFT_LOCAL_HOMOMORPHISM, MAXIMUM_ENTROPY, REGRESSION, COMPLETE_POLICY))
+
+
 def learner_options(method: str, unvisited_cost: str | None) -> dict:
     """The options a reproduction's ``--unvisited-cost`` gives ``method``: only the MMP learners
     take one (Eq. 9's margin off the demonstrated states); None leaves learning's default."""

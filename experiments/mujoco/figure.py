@@ -267,7 +267,8 @@ def _zero_weights(r: dict) -> bool:
 
 
 def _option_note(line: str) -> str:
-    """", but with --unvisited-cost X" when the stamp's command gave the MMP learners that option."""
+    """The report's clause ", but with `--unvisited-cost X`" when the stamp's command gave the MMP
+    learners that option, else nothing."""
     found = re.search(r"--unvisited-cost ([^\s`]+)", line)
     return f", but with `--unvisited-cost {found.group(1)}` (Eq. 9's margin off the demonstrated states)" if found else ""
 
