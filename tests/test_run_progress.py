@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import io
 import multiprocessing
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 from rich.console import Console
 
@@ -63,6 +65,21 @@ def _sleep(seconds: float) -> float:
     return seconds
 
 
+def _stopped(process, timeout: float = 30.0) -> bool:
+    """Whether a worker has ended. ``is_alive`` alone cannot say once another waiter has reaped
+    the child (after test_ray_backend's local Ray instance in the same process, seen in the full
+    suite: ``waitpid`` then fails and ``is_alive`` stays True for a process that is gone)."""
+    process.join(timeout=timeout)
+    if process.exitcode is not None:
+        return True
+    try:
+        os.kill(process.pid, 0)
+    except ProcessLookupError:
+        return True
+    stat = Path(f"/proc/{process.pid}/stat")
+    return stat.exists() and stat.read_text().rsplit(")", 1)[1].split()[0] == "Z"  # a zombie has ended
+
+
 def test_stop_pool_kills_running_workers_instead_of_waiting_for_them():
     pool = ProcessPoolExecutor(2)
     futures = [pool.submit(_sleep, 600) for _ in range(3)]  # two run, one waits in the call queue
@@ -70,7 +87,5 @@ def test_stop_pool_kills_running_workers_instead_of_waiting_for_them():
         time.sleep(0.05)
     processes = list(pool._processes.values())
     stop_pool(pool)
-    for p in processes:
-        p.join(timeout=30)
-    assert not any(p.is_alive() for p in processes)
+    assert all(_stopped(p) for p in processes)
     assert futures[2].cancelled() or futures[2].exception(timeout=30) is not None
