@@ -112,6 +112,9 @@ def test_option_ablation_pairs_the_variant_with_the_default_by_seed(tmp_path, ca
     text = out.read_text()
     assert "| mujoco | racer | 1 | bootstrapped MMP | 3 | 0.300 | 0.950 | +0.700, +0.600, +0.650 | +0.650 [" in text
     assert "| yes | 0.00 / 1.00 | 3 / 0 |" in text
+    again = _styles_csv(tmp_path / "again.csv", [0.1])  # another demonstrator's run of seed 0
+    assert main(["--baseline", str(base), "--variant", str(var), str(again), "--option", "x"]) == 2
+    assert "two runs of mujoco racer bootstrapped-mmp n=1 seed 0" in capsys.readouterr().err
     other = _styles_csv(tmp_path / "other.csv", [0.5], method="mmp")
     assert main(["--baseline", str(other), "--variant", str(var), "--option", "x"]) == 2
     assert "share no" in capsys.readouterr().err

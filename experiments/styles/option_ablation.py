@@ -27,10 +27,17 @@ from experiments.styles.paired_report import read_all
 from experiments.styles.reproduce import is_flagged, paired_section
 
 
-def _by_case(rows: list[dict]) -> dict[tuple, dict[int, dict]]:
+def _by_case(rows: list[dict], side: str) -> dict[tuple, dict[int, dict]]:
+    """Rows by (setting, style, n, method) and seed; ValueError if one run appears twice (files
+    of two demonstrators, say, whose runs the CSV does not tell apart)."""
     out: dict[tuple, dict[int, dict]] = {}
     for r in rows:
-        out.setdefault((r["setting"], r["style"], r["n"], r["method"]), {}).setdefault(r["seed"], r)
+        seeds = out.setdefault((r["setting"], r["style"], r["n"], r["method"]), {})
+        if r["seed"] in seeds:
+            raise ValueError(f"the {side} files hold two runs of {r['setting']} {r['style']} {r['method']} n={r['n']} "
+                             f"seed {r['seed']} (runs of different demonstrators or options?): compare them in "
+                             "separate reports")
+        seeds[r["seed"]] = r
     return out
 
 
@@ -41,7 +48,7 @@ def _finish(rows) -> str:
 
 def comparison_table(baseline: list[dict], variant: list[dict]) -> str:
     """Per shared (setting, style, n, method): both means, the paired difference, finish rates, flags."""
-    base, var = _by_case(baseline), _by_case(variant)
+    base, var = _by_case(baseline, "baseline"), _by_case(variant, "variant")
     order = {m: i for i, m in enumerate(registry.METHODS)}
     cases = sorted(set(base) & set(var), key=lambda c: (c[0], c[1], c[2], order.get(c[3], len(order))))
     table = []
