@@ -85,6 +85,7 @@ reproduce-styles: $(STAMP)
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-mmp mmp --unvisited-cost auto --episodes 20 --jobs 3 --out results/styles-mujoco-unvisited-auto
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 10 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --jobs 3 --out results/styles-mujoco-n10-unvisited-1
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --n 1 5 10 --methods bootstrapped-mmp mmp --unvisited-cost 1 --jobs 3 --out results/styles-racetrack-unvisited-1
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --demonstrator servo --jobs 3 --out results/styles-servo-unvisited-1
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --n 1 5 10 --methods bootstrapped-mmp mmp --unvisited-cost auto --jobs 3 --out results/styles-racetrack-unvisited-auto
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --episodes 20 --jobs 3 --out results/styles-mujoco-generalisers
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 1 --out results/styles-servo
@@ -103,7 +104,9 @@ reproduce-styles: $(STAMP)
 	$(PY) -m experiments.styles.ties --seeds 3 --output results/styles-ties.md
 	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco/styles.csv results/styles-mujoco-n10/styles.csv results/styles-racetrack-grid/styles.csv --variant results/styles-mujoco-unvisited-1/styles.csv results/styles-mujoco-n10-unvisited-1/styles.csv results/styles-racetrack-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1.md
 	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco/styles.csv results/styles-racetrack-grid/styles.csv --variant results/styles-mujoco-unvisited-auto/styles.csv results/styles-racetrack-unvisited-auto/styles.csv --option "--unvisited-cost auto" --output results/styles-unvisited-auto.md
+	$(PY) -m experiments.styles.option_ablation --baseline results/styles-servo/styles.csv --variant results/styles-servo-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1-servo.md
 	$(PY) -m experiments.styles.unvisited_probe --output results/styles-unvisited-probe.md
+	$(PY) -m experiments.styles.unvisited_probe --cases racer:9:1 --output results/styles-unvisited-probe-racer9.md
 	$(PY) -m experiments.styles.segment_ablation --seeds 3 --length 20 --styles cautious keep-right racer --output results/styles-segment-ablation.md
 
 clean:
