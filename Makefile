@@ -83,6 +83,7 @@ reproduce-styles: $(STAMP)
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 10 --methods bootstrapped-maxent-irl maxent-irl bootstrapped-mmp mmp --episodes 20 --jobs 3 --out results/styles-mujoco-n10
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 20 --n 1 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --jobs 3 --out results/styles-mujoco-unvisited-1
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-mmp mmp --unvisited-cost auto --episodes 20 --jobs 3 --out results/styles-mujoco-unvisited-auto
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 5 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --jobs 3 --out results/styles-mujoco-n5-unvisited-1
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 10 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --jobs 3 --out results/styles-mujoco-n10-unvisited-1
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --n 1 5 10 --methods bootstrapped-mmp mmp --unvisited-cost 1 --jobs 3 --out results/styles-racetrack-unvisited-1
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --demonstrator servo --jobs 3 --out results/styles-servo-unvisited-1
@@ -102,7 +103,7 @@ reproduce-styles: $(STAMP)
 	$(PY) -m experiments.styles.basins --seeds 3 --jobs 2 --output results/styles-basins.md
 	$(PY) -m experiments.styles.model_gap --seeds 3 --n 1 10 --output results/styles-model-gap.md
 	$(PY) -m experiments.styles.ties --seeds 3 --output results/styles-ties.md
-	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco/styles.csv results/styles-mujoco-n10/styles.csv results/styles-racetrack-grid/styles.csv --variant results/styles-mujoco-unvisited-1/styles.csv results/styles-mujoco-n10-unvisited-1/styles.csv results/styles-racetrack-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1.md
+	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco/styles.csv results/styles-mujoco-n2-5/styles.csv results/styles-mujoco-n10/styles.csv results/styles-racetrack-grid/styles.csv --variant results/styles-mujoco-unvisited-1/styles.csv results/styles-mujoco-n5-unvisited-1/styles.csv results/styles-mujoco-n10-unvisited-1/styles.csv results/styles-racetrack-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1.md
 	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco/styles.csv results/styles-racetrack-grid/styles.csv --variant results/styles-mujoco-unvisited-auto/styles.csv results/styles-racetrack-unvisited-auto/styles.csv --option "--unvisited-cost auto" --output results/styles-unvisited-auto.md
 	$(PY) -m experiments.styles.option_ablation --baseline results/styles-servo/styles.csv --variant results/styles-servo-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1-servo.md
 	$(PY) -m experiments.styles.unvisited_probe --output results/styles-unvisited-probe.md
