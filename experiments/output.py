@@ -10,8 +10,8 @@ import csv
 import datetime as _dt
 import io
 import os
-import shlex
 import platform
+import shlex
 import sys
 from pathlib import Path
 

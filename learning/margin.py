@@ -256,6 +256,11 @@ class Fit:
     path: list
     plans: int
 
+    @property
+    def chosen(self) -> dict:
+        """The path's entry for the chosen rho (its objective, agreement, ties, convergence)."""
+        return next(p for p in self.path if p["rho"] == self.rho)
+
 
 def _start(prob: MarginProblem) -> tuple:
     """The expert side's linearisation at u = 0 with no tie-breaking bias: every policy that
@@ -337,7 +342,7 @@ def fit(prob: MarginProblem, *, rhos=RHO_PATH, rho: float | None = None, max_dca
         firsts.append(u0)
         one = _fit_path(run, u0, path_rhos, max_dca)
         plans += one.plans
-        chosen = next(p for p in one.path if p["rho"] == one.rho)
+        chosen = one.chosen
         # agreement already shares tied actions evenly; only w = 0 is ruled out here
         key = (not np.any(one.u), -round(chosen["agreement"], 12), chosen["objective"])
         if best is None or key < best[0]:

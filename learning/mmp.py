@@ -171,16 +171,12 @@ def bootstrapped_inputs(mdp: MDP, trajs) -> tuple:
     return expert_fixed(mdp, trajs), v_hat
 
 
-def _chosen(fit: margin.Fit) -> dict:
-    return next(p for p in fit.path if p["rho"] == fit.rho)
-
-
 def _by_agreement(fits: list) -> int:
     """The index of the fit whose greedy policy takes most demonstrated actions (the rule that
     picks rho in :func:`learning.margin.fit`): never a degenerate one (w = 0, or tying over half
     the demonstrated states' actions) while another is not; the first on exact ties."""
     def key(i):
-        p = _chosen(fits[i])
+        p = fits[i].chosen
         return (not np.any(fits[i].u) or p["ties"] > 0.5, -round(p["agreement"], 12), i)
     return min(range(len(fits)), key=key)
 
@@ -198,8 +194,8 @@ def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost, name: s
             "unvisited_cost": costs[i], "path": fit.path, "plans": sum(f.plans for f in fits) + 1,
             "best_loss": fit.path[-1]["objective"]}
     if len(fits) > 1:
-        info["unvisited_agreement"] = {c: _chosen(f)["agreement"] for c, f in zip(costs, fits)}
-    chosen = _chosen(fit)
+        info["unvisited_agreement"] = {c: f.chosen["agreement"] for c, f in zip(costs, fits)}
+    chosen = fit.chosen
     return _finish(mdp, demos, name, greedy, fit.w, len(fit.history), fit.history, t0, info, fit.converged,
                    chosen["objective"])
 

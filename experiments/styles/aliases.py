@@ -54,7 +54,7 @@ def tied_pairs(mdp: MDP, weights: np.ndarray, demo: np.ndarray, rep: np.ndarray)
 def _fit_row(prob: margin.MarginProblem, mdp: MDP, weights: np.ndarray, best: float) -> list[str]:
     c0 = time.process_time()
     fit = margin.fit(prob)
-    chosen = next(p for p in fit.path if p["rho"] == fit.rho)
+    chosen = fit.chosen
     ratio = learning.policy_value(mdp, solve(mdp, fit.w).policy, weights) / best
     return [f"{chosen['agreement']:.2f}", f"{ratio:.3f}", f"{time.process_time() - c0:.0f}"]
 

@@ -33,8 +33,7 @@ FINISH = 2  # the paper basis's finish column (learning.domains.racetrack.FEATUR
 
 def _style_rows(name: str, seeds: int, ns: tuple[int, ...], methods: tuple[str, ...], *, track: str, samples: int,
                 episodes: int) -> list[list]:
-    import abstraction
-    from experiments.styles.reproduce import DEMO_SEED, MujocoStyle, _learn, _stochastic
+    from experiments.styles.reproduce import MujocoStyle, _learn, _stochastic
     from learning.domains.racetrack_styles import load_style
 
     warnings.simplefilter("ignore", learning.TrustWarning)
@@ -45,7 +44,7 @@ def _style_rows(name: str, seeds: int, ns: tuple[int, ...], methods: tuple[str, 
     demonstrator = m.score(m.demonstrate(episodes, 0))
     rows = []
     for seed in range(seeds):
-        pairs = abstraction.discretize_demonstrations(m.demonstrate(max(ns), DEMO_SEED + 1000 * seed), m.disc)
+        _, pairs = m.seed_demonstrations(seed, max(ns))
         for n in ns:
             for method in methods:
                 policy, *_ = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))

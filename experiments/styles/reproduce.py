@@ -297,13 +297,21 @@ class MujocoStyle:
         return drive_style(self.cenv, self.disc, self.plan, episodes=episodes, seed=seed,
                            controller=_demonstrator_controller(self.demonstrator, self.plan, self.disc))
 
+    def seed_demonstrations(self, seed: int, n: int) -> tuple[list, list]:
+        """A seed's ``n`` demonstrations as the reproduction draws them (together, so a seed's
+        first demonstration depends on the largest n drawn): the continuous episodes and their
+        discretised (state, action) pairs."""
+        import abstraction
+
+        demos = self.demonstrate(n, DEMO_SEED + 1000 * seed)
+        return demos, abstraction.discretize_demonstrations(demos, self.disc)
+
     def close(self) -> None:
         self.env.close()
         self.cenv.close()
 
 
 def _mujoco(args, style, ns, kept: dict, seed_done):
-    import abstraction
     from experiments.mujoco.style_race import race_flags, style_features
     from learning.domains.racetrack import TRUE_WEIGHTS
 
@@ -321,8 +329,7 @@ def _mujoco(args, style, ns, kept: dict, seed_done):
             rows += kept[seed].rows
             continue
         seed_rows = []
-        demos = m.demonstrate(max(ns), DEMO_SEED + 1000 * seed)
-        pairs = abstraction.discretize_demonstrations(demos, m.disc)
+        demos, pairs = m.seed_demonstrations(seed, max(ns))
         for n in ns:
             for method in args.methods:
                 policy, secs, cpu, distrust = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates),

@@ -32,11 +32,9 @@ def _case(text: str) -> tuple[str, int, int]:
 
 
 def probe(cases, costs, track: str = "racetrack-1") -> list[list]:
-    import abstraction
     import learning
-    from experiments.styles.reproduce import DEMO_SEED, MujocoStyle
+    from experiments.styles.reproduce import MujocoStyle
     from learning.domains.racetrack_styles import load_style
-    from learning.planning import solve
 
     settings, rows = {}, []
     for style, seed, n in cases:
@@ -44,9 +42,9 @@ def probe(cases, costs, track: str = "racetrack-1") -> list[list]:
             settings[style] = MujocoStyle(track, load_style(style), samples=20, demonstrator="tracker", episodes=20)
         m = settings[style]
         # reproduce styles draws a seed's demonstrations together, up to its largest n (10 in the grids)
-        pairs = abstraction.discretize_demonstrations(m.demonstrate(max(10, n), DEMO_SEED + 1000 * seed), m.disc)[:n]
+        pairs = m.seed_demonstrations(seed, max(10, n))[1][:n]
         mdp, weights = m.dom.mdp, np.asarray(m.dom.weights, float)
-        best = learning.policy_value(mdp, solve(mdp, weights).policy, weights)
+        best = learning.policy_value(mdp, m.plan, weights)
         for learner in (learning.bootstrapped_mmp, learning.mmp):
             for cost in costs:
                 c0 = time.process_time()
