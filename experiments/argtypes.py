@@ -43,6 +43,7 @@ UNVISITED_COSTS = ("0", "1", "auto")
 def add_unvisited_cost_argument(parser) -> None:
     """``--unvisited-cost`` for the commands that run the MMP learners (default: learning's)."""
     parser.add_argument("--unvisited-cost", choices=UNVISITED_COSTS, default=None,
-                        help="the MMP learners' Eq. 9 margin on states no demonstration visits: 0 (learning's "
-                             "default), 1 (every action there counts as a deviation), or auto (fit both, keep the "
-                             "one whose policy takes more demonstrated actions); see docs/race.md")
+                        help="the MMP learners' Eq. 9 margin on states no demonstration visits: 0 (no margin "
+                             "there), 1 (every action there counts as a deviation), or auto (fit both, keep the "
+                             "one whose policy takes more demonstrated actions); default: 1, refitted with 0 when "
+                             "the fit is the zero reward; see docs/race.md")

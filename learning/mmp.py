@@ -34,14 +34,24 @@ OPTIMIZERS = ("dca", "subgradient")
 # the example path does not take); the fit keeps the one whose policy agrees best with the
 # demonstrations
 AUTO_UNVISITED_COSTS = (0.0, 1.0)
+# unvisited_cost=None (the default): Eq. 9 as written, l = 1 off the demonstrated states, unless
+# that fit is the zero reward, which it is when the expert's counts cannot pay a margin on every
+# step the demonstrations never took (Monte Carlo MMP's Eq. 13 counts from short demonstrations,
+# whose policies leave the demonstrated states after the horizon); l = 0 there is then fitted
+# instead. A property of the fit alone, so the rule needs no true reward.
+DEFAULT_UNVISITED_COST, FALLBACK_UNVISITED_COST = 1.0, 0.0
+ZERO_REWARD = 1e-6  # largest |u| (per-step normalised units, margin 1) of a reward taken as zero
 SCHEDULES = ("polyak", "sqrt", "harmonic", "constant")
 
 
-def deviation_cost(mdp: MDP, demos, *, unvisited: float = 0.0, aliases: bool = False) -> np.ndarray:
+def deviation_cost(mdp: MDP, demos, *, unvisited: float = 1.0, aliases: bool = False) -> np.ndarray:
     """l(s, a) = 1 - pi_E(s, a) on the demonstrated states (Eq. 9), ``unvisited`` elsewhere.
 
-    Outside S^E the expert's action is unknown, so by default no action there earns a
-    margin (l = 0): the loss only asks the expert's *demonstrated* choices to win by a margin.
+    Outside S^E the empirical policy is 0 for every action, so by default every action there
+    counts as a deviation (l = 1, Eq. 9 read literally; Ratliff et al.'s loss of a path, which
+    charges every step the example path does not take). ``unvisited=0`` charges nothing there, so
+    the loss only asks the *demonstrated* choices to win; Eq. 17 is then smallest for rewards
+    whose policies leave the demonstrated states (results/styles-discussion.md, session 16).
     ``aliases=True``: l(s, a) = 1 - pi_E(s, alias class of a) (:attr:`MDP.action_aliases`), so an
     action with exactly a demonstrated action's transitions and features, which no reward of the
     basis can tell from it, is not charged as a deviation (Eq. 9 as written charges it).
@@ -151,7 +161,7 @@ def _learn(
     return _finish(mdp, demos, name, greedy, w, its, history, t0, info, converged, min(history))
 
 
-def margin_problem(mdp: MDP, trajs, *, expert_set: str, unvisited_cost: float = 0.0, fixed=None,
+def margin_problem(mdp: MDP, trajs, *, expert_set: str, unvisited_cost: float = 1.0, fixed=None,
                    v_hat=None, aliases: bool = False) -> margin.MarginProblem:
     """Eq. 8 / 17's data for :func:`learning.margin.fit`: the margin of Eq. 9 (``aliases``: see
     :func:`deviation_cost`), the feature scale, the expert's counts ``v_hat`` (Eq. 13,
@@ -181,13 +191,34 @@ def _by_agreement(fits: list) -> int:
     return min(range(len(fits)), key=key)
 
 
+def _literal(unvisited_cost):
+    """The paper's subgradient has no fallback: the default is Eq. 9 as written."""
+    return DEFAULT_UNVISITED_COST if unvisited_cost is None else unvisited_cost
+
+
+def _is_zero(fit: margin.Fit) -> bool:
+    """Whether the fit's reward is zero to the solvers' precision (every policy optimal for it)."""
+    return float(np.max(np.abs(fit.u), initial=0.0)) <= ZERO_REWARD
+
+
 def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost, name: str,
                fixed=None, v_hat=None, aliases: bool = False) -> LearnerResult:
     t0 = time.perf_counter()
-    costs = AUTO_UNVISITED_COSTS if unvisited_cost == "auto" else (float(unvisited_cost),)
-    fits = [margin.fit(margin_problem(mdp, demos, expert_set=expert_set, unvisited_cost=c, fixed=fixed, v_hat=v_hat,
-                                      aliases=aliases), rho=rho) for c in costs]
-    i = _by_agreement(fits)
+
+    def fit_with(c: float) -> margin.Fit:
+        return margin.fit(margin_problem(mdp, demos, expert_set=expert_set, unvisited_cost=c, fixed=fixed, v_hat=v_hat,
+                                         aliases=aliases), rho=rho)
+
+    if unvisited_cost is None:
+        costs = (DEFAULT_UNVISITED_COST,)
+        fits = [fit_with(costs[0])]
+        if _is_zero(fits[0]):
+            costs, fits = (*costs, FALLBACK_UNVISITED_COST), [*fits, fit_with(FALLBACK_UNVISITED_COST)]
+        i = 1 if len(fits) > 1 and not _is_zero(fits[1]) else 0
+    else:
+        costs = AUTO_UNVISITED_COSTS if unvisited_cost == "auto" else (float(unvisited_cost),)
+        fits = [fit_with(c) for c in costs]
+        i = _by_agreement(fits)
     fit = fits[i]
     greedy = solve(mdp, fit.w)
     info = {"method": name, "optimizer": "dca", "expert_set": expert_set, "rho": fit.rho, "aliases": aliases,
@@ -212,7 +243,7 @@ def _finish(mdp: MDP, demos, name, greedy, w, its, history, t0, info, converged,
 def mmp(
     mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0,
     step: float = 10.0, schedule: str = "sqrt", iterations: int = 50, normalize: bool = True, tol: float = 1e-9,
-    w0=None, unvisited_cost: float | str = 0.0, expert_scale="occupancy", aliases: bool = False,
+    w0=None, unvisited_cost: float | str | None = None, expert_scale="occupancy", aliases: bool = False,
 ) -> LearnerResult:
     """Monte Carlo MMP (Eqs. 8-10): the expert's counts are the Eq. 13 estimate v_hat.
 
@@ -226,9 +257,11 @@ def mmp(
     with ``schedule`` 'sqrt' (step/sqrt(t)), 'harmonic' (step/t), 'constant', or 'polyak'
     (length step * loss / |g|); ``normalize`` divides the subgradient by its norm;
     ``iterations`` caps the loop; ``w0`` starts it. ``unvisited_cost`` is the deviation cost
-    l on states the expert never visited (0 by default, see ``deviation_cost``; ``"auto"``, with
-    ``optimizer="dca"``: fits with 0 and with 1 and keeps the one whose policy agrees best with
-    the demonstrated actions, see :data:`AUTO_UNVISITED_COSTS`); ``aliases=True``
+    l on states the expert never visited (see ``deviation_cost``): None (default) is Eq. 9 as
+    written, 1, except that a zero reward from it is refitted with 0 (``info["unvisited_cost"]``
+    says which was kept; :data:`DEFAULT_UNVISITED_COST`); a number is used as given; ``"auto"``,
+    with ``optimizer="dca"``, fits with 0 and with 1 and keeps the one whose policy agrees best
+    with the demonstrated actions (:data:`AUTO_UNVISITED_COSTS`); ``aliases=True``
     does not charge an action its demonstrated action's alias (same transitions and features,
     see ``deviation_cost``; off by default, Eq. 9 as written). Returns the
     optimal policy for the weights found and a :class:`learning.trust.Trust` in ``.trust``
@@ -252,13 +285,13 @@ def mmp(
         return expert_term
 
     return _learn(mdp, trajs, factory, q=q, lam=lam, step=step, schedule=schedule, iterations=iterations,
-                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="monte_carlo_mmp",
+                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=_literal(unvisited_cost), name="monte_carlo_mmp",
                   aliases=aliases)
 
 
 def bootstrapped_mmp(
     mdp: MDP, demos, *, optimizer: str = "dca", rho: float | None = None, q: int = 1, lam: float = 0.0, step: float = 10.0, schedule: str = "sqrt",
-    iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float | str = 0.0,
+    iterations: int = 50, normalize: bool = True, tol: float = 1e-9, w0=None, unvisited_cost: float | str | None = None,
     initial=None, aliases: bool = False,
 ) -> LearnerResult:
     """Analytically bootstrapped MMP (Eq. 17).
@@ -295,7 +328,7 @@ def bootstrapped_mmp(
         return expert_term
 
     return _learn(mdp, trajs, factory, q=q, lam=lam, step=step, schedule=schedule, iterations=iterations,
-                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=unvisited_cost, name="bootstrapped_mmp",
+                  normalize=normalize, tol=tol, w0=w0, unvisited_cost=_literal(unvisited_cost), name="bootstrapped_mmp",
                   aliases=aliases)
 
 
@@ -305,7 +338,9 @@ def _check_optimizer(mdp: MDP, optimizer: str, rho, q, lam, step, schedule, iter
     one_of("optimizer", optimizer, OPTIMIZERS)
     if rho is not None:
         positive("rho", rho)
-    if isinstance(unvisited_cost, str):
+    if unvisited_cost is None:
+        unvisited_cost = DEFAULT_UNVISITED_COST
+    elif isinstance(unvisited_cost, str):
         if unvisited_cost != "auto":
             raise ValueError(f"unvisited_cost must be a number or 'auto', got {unvisited_cost!r}")
         if optimizer != "dca":

@@ -74,6 +74,23 @@ def test_expert_demonstrations_raise_no_warning():
             assert fn(d.mdp, demos).trust.agreement >= 0.5
 
 
+def test_monte_carlo_mmp_zero_reward_under_eq9_as_written_is_refitted_without_the_margin_off_the_demos():
+    """On this draw Eq. 13's counts cannot pay Eq. 9's margin of 1 on the states the 50-step
+    demonstrations never reach, so Monte Carlo MMP with l = 1 there fits the zero reward: asked
+    for explicitly it is flagged; the default then fits l = 0 there and says so. Bootstrapped
+    MMP, whose expert value follows w off the demonstrations, keeps l = 1."""
+    d, w, pE, demos = _demos(8, 4, 0)
+    with pytest.warns(TrustWarning, match="ties the best actions"):
+        literal = mmp(d.mdp, demos, unvisited_cost=1.0)
+    assert not literal.trust.trusted and np.max(np.abs(literal.weights)) < 1e-6
+    default = mmp(d.mdp, demos)
+    assert default.info["unvisited_cost"] == 0.0 and set(default.info["unvisited_agreement"]) == {0.0, 1.0}
+    np.testing.assert_array_equal(default.weights, mmp(d.mdp, demos, unvisited_cost=0.0).weights)
+    assert default.trust.trusted
+    boot = bootstrapped_mmp(d.mdp, demos)
+    assert boot.info["unvisited_cost"] == 1.0 and "unvisited_agreement" not in boot.info and boot.trust.trusted
+
+
 def test_subgradient_option_is_the_papers_method():
     d, w, pE, demos = _demos(8, 4, 0)
     res = bootstrapped_mmp(d.mdp, demos, optimizer="subgradient", iterations=7)

@@ -53,3 +53,18 @@ def test_fig5_skips_a_track_whose_homomorphism_lps_do_not_fit(capsys, monkeypatc
     assert main(["reproduce", "fig5", "--tracks", "racetrack-2", "--seeds", "1", "--max-trajectories", "1"]) == 2
     err = capsys.readouterr().err
     assert "skipping racetrack-2" in err and "no track left" in err
+
+
+def test_a_changed_mmp_default_reruns_fig7_groups_not_fig5s(monkeypatch, tmp_path):
+    import learning
+    from experiments.racetrack import figures
+
+    fig7, fig5 = ("fig7", "racetrack-1", 0, 1, 10), ("fig5", "racetrack-1", 0, 1, 10)
+    before = figures._cache_file(tmp_path, fig7), figures._cache_file(tmp_path, fig5)
+
+    def changed(mdp, demos, *, unvisited_cost=0.5, **kw):  # the same learner, another default
+        return learning.mmp(mdp, demos, unvisited_cost=unvisited_cost, **kw)
+
+    monkeypatch.setattr(learning, "mmp", changed)
+    after = figures._cache_file(tmp_path, fig7), figures._cache_file(tmp_path, fig5)
+    assert after[0] != before[0] and after[1] == before[1]

@@ -102,12 +102,20 @@ def _noisy_demonstrator(seed: int):
 
 
 def test_race_trust_warns_on_a_demonstrator_random_30_percent_of_the_time_and_not_on_the_clean_one():
+    """With l = 0 off the demonstrations bootstrapped MMP learns a poor reward from the noisy
+    demonstrator (0.63 of the expert): the check must flag it. With the default l = 1 it learns a
+    good one from the same demonstrations (0.985): no flag, and none on the clean ones."""
     d, expert, clean, noisy = _noisy_demonstrator(seed=1)
     method = registry.method("bootstrapped-mmp")
     ctx = registry.Context(expert, d.coordinates)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", learning.TrustWarning)
-        good, bad = method.learn(d.mdp, clean, ctx), method.learn(d.mdp, noisy, ctx)
+        good, bad = method.learn(d.mdp, clean, ctx), method.learn(d.mdp, noisy, ctx, {"unvisited_cost": 0.0})
+        default = method.learn(d.mdp, noisy, ctx)
+    e = learning.average_reward(d.mdp, expert, d.weights, 50)
+    assert learning.average_reward(d.mdp, bad.policy, d.weights, 50) / e < 0.8
+    assert learning.average_reward(d.mdp, default.policy, d.weights, 50) / e >= 0.95
+    assert learned_trust(default, d.mdp, noisy, method.key)[1] == []
     trust, messages = learned_trust(good, d.mdp, clean, method.key)
     assert trust.trusted and messages == [] and trust.value_agreement >= VALUE_AGREEMENT_THRESHOLD
     trust, messages = learned_trust(bad, d.mdp, noisy, method.key)

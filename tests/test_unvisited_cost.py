@@ -41,7 +41,7 @@ def test_unvisited_cost_one_charges_every_action_off_the_demonstrations():
 
     d, _, demos = _case()
     _, visited = empirical_policy(d.mdp, demos)
-    l0, l1 = deviation_cost(d.mdp, demos), deviation_cost(d.mdp, demos, unvisited=1.0)
+    l0, l1 = deviation_cost(d.mdp, demos, unvisited=0.0), deviation_cost(d.mdp, demos)
     off = np.setdiff1d(np.arange(d.mdp.n_states), visited)
     assert off.size and np.all(l0[off] == 0.0) and np.all(l1[off] == 1.0)
     np.testing.assert_array_equal(l0[visited], l1[visited])

@@ -12,6 +12,7 @@ Carlo trials. The learning time of every run is recorded for Tables 5 and 6.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import io
 import json
 import os
@@ -132,10 +133,18 @@ _MMP_TAG = {e.key: {k: v for k, v in e.options.items() if k != "initial"}
             for e in registry.FIG7 if e.method.learner in (learning.mmp, learning.bootstrapped_mmp)}
 
 
+def _mmp_defaults() -> dict:
+    """The MMP learners' keyword defaults: a default changed in ``learning`` (unvisited_cost's in
+    session 17) reruns the groups it changes instead of reusing them."""
+    return {f.__name__: {k: repr(p.default) for k, p in inspect.signature(f).parameters.items()
+                         if p.default is not p.empty}
+            for f in (learning.mmp, learning.bootstrapped_mmp)}
+
+
 def _cache_file(cache_dir: Path, group) -> Path:
     figure, track, seed, n, n_max = group
-    options = json.dumps([_MMP_TAG, "mmp-dca", registry.BOOTSTRAP_INITIAL] if figure.startswith("fig7") else [],
-                         sort_keys=True)
+    mmp = [_MMP_TAG, "mmp-dca", registry.BOOTSTRAP_INITIAL, _mmp_defaults()] if figure.startswith("fig7") else []
+    options = json.dumps(mmp, sort_keys=True)
     options += json.dumps(RESTART, sort_keys=True)
     tag = hashlib.sha1(options.encode()).hexdigest()[:8]
     return cache_dir / figure / f"{track}-seed{seed}-n{n}-of{n_max}-{tag}.json"
