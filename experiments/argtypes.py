@@ -40,9 +40,10 @@ def preset(explicit: int | None, quick: bool, quick_value: int, full_value: int)
 UNVISITED_COSTS = ("0", "1", "auto")
 
 
-def add_unvisited_cost_argument(parser) -> None:
-    """``--unvisited-cost`` for the commands that run the MMP learners (default: learning's)."""
-    parser.add_argument("--unvisited-cost", choices=UNVISITED_COSTS, default=None,
+def add_unvisited_cost_argument(parser, choices: tuple[str, ...] = UNVISITED_COSTS) -> None:
+    """``--unvisited-cost`` for the commands that run the MMP learners (default: learning's);
+    ``choices`` narrows it (a diagnostic of one fit has no ``auto``)."""
+    parser.add_argument("--unvisited-cost", choices=choices, default=None,
                         help="the MMP learners' Eq. 9 margin on states no demonstration visits: 0 (no margin "
                              "there), 1 (every action there counts as a deviation), or auto (fit both, keep the "
                              "one whose policy takes more demonstrated actions); default: 1, refitted with 0 when "

@@ -118,3 +118,23 @@ def test_option_ablation_pairs_the_variant_with_the_default_by_seed(tmp_path, ca
     other = _styles_csv(tmp_path / "other.csv", [0.5], method="mmp")
     assert main(["--baseline", str(other), "--variant", str(var), "--option", "x"]) == 2
     assert "share no" in capsys.readouterr().err
+
+
+def test_style_fit_diagnostics_take_the_margin_reading_and_refuse_auto():
+    import models
+    from experiments.styles import basins
+    from experiments.styles.demonstrator import style_domain, style_plan
+    from learning.domains.racetrack import racetrack
+    from learning.domains.racetrack_styles import load_style
+    from learning.mdp import empirical_policy
+
+    dom = style_domain(racetrack(models.load_track("tiny")), load_style("cautious"))
+    trajs = dom.mdp.check_demonstrations(basins.one_demonstration(dom.mdp, style_plan(dom), 0))
+    _, visited = empirical_policy(dom.mdp, trajs)
+    off = np.setdiff1d(np.arange(dom.mdp.n_states), visited)
+    for given, expected in ((None, 1.0), ("0", 0.0), ("1", 1.0)):
+        l = basins._problem(dom.mdp, trajs, given).l.reshape(dom.mdp.n_states, -1)
+        assert np.all(l[off] == expected)
+    with pytest.raises(SystemExit):
+        basins.style_arguments("x", "y", mmp="fit").parse_args(["--unvisited-cost", "auto"])
+    assert basins.style_arguments("x", "y", mmp="learner").parse_args(["--unvisited-cost", "auto"]).unvisited_cost == "auto"

@@ -14,10 +14,10 @@ from experiments.output import markdown_table
 TITLE = "Style learners on the rich basis (issue 17)"
 TARGET = 10.0  # seconds per learning run on racetrack-1 with the rich basis
 METHODS = (registry.BOOTSTRAPPED_MMP, registry.MMP, registry.BOOTSTRAPPED_MAXENT_IRL, registry.MAXENT_IRL)
-# (learner, options) rows: the defaults, then the MMP learners with Eq. 9's margin off the
-# demonstrated states (learning.mmp's unvisited_cost, not the default yet)
+# (learner, options) rows: the defaults, then the MMP learners with the other readings of Eq. 9's
+# margin off the demonstrated states (learning.mmp's unvisited_cost; 0 was the default until session 17)
 ROWS = tuple((m, {}) for m in METHODS) + tuple(
-    (m, {"unvisited_cost": c}) for c in (1.0, "auto") for m in (registry.BOOTSTRAPPED_MMP, registry.MMP))
+    (m, {"unvisited_cost": c}) for c in (0.0, "auto") for m in (registry.BOOTSTRAPPED_MMP, registry.MMP))
 
 
 def run(quick: bool) -> str:

@@ -179,6 +179,11 @@ def _differences(groups) -> str:
     between = sum(groups[k][MC_LPAL]["exact"].mean() < groups[k][boot_lpal]["exact"].mean()
                   < groups[k]["expert"]["exact"].mean() for k in rows)
 
+    # per draw, not per row mean: one failed draw hides in a row's mean of ten
+    draws = [groups[k][MC_MMP]["exact"] / groups[k]["expert"]["exact"] for k in groups if MC_MMP in groups[k]]
+    mc_low = sum(int(np.sum(d < 0.5)) for d in draws)
+    mc_draws = sum(d.size for d in draws)
+
     return f"""\
 - **Reward draws.** The paper does not give its draws; ours are seeds 0..N-1 of
   `learning.domains.gridworld`, so the expert's own value differs row by row. Compare
@@ -194,7 +199,8 @@ def _differences(groups) -> str:
   50) sum to about 39.5 while every occupancy sums to 100 (section 3.4); learning.mmp's
   default rescales them to the occupancy's mass (``expert_scale="occupancy"``) before the
   loss of Eq. 8 compares them; Eq. 13 as written with the paper's subgradient remains
-  available (``expert_scale="none", optimizer="subgradient"``).
+  available (``expert_scale="none", optimizer="subgradient"``). Per draw it earns below half
+  of the expert on {mc_low} of {mc_draws} draws.
 - **Monte Carlo LPAL** earns {span(MC_LPAL)} of the expert where the paper reports 0.03-0.08.
   With only 10 x 50 steps, Eq. 13's counts sum to about 39.5 while every occupancy sums
   to 100, so the LP of Eq. 11 can beat v_hat on every region the expert visited and its
@@ -215,7 +221,11 @@ def _differences(groups) -> str:
 - **MMP settings**: learning's defaults (``learning.margin``: the regularised loss of Eqs.
   8 / 17 by cutting planes and DCA, features scaled by the largest per-step frequency a
   policy reaches, rho chosen by agreement with the demonstrated actions, deviation cost
-  l = 1 - pi_E on the demonstrated states and 0 elsewhere). The design checks that looked at
+  l = 1 - pi_E of Eq. 9 on every state, so 1 for every action where no demonstration went,
+  refitted with 0 there when that fit is the zero reward; ``info["unvisited_cost"]``). Until
+  session 17 the default was 0 there; this table made with it (same draws and demonstrations)
+  had bootstrapped MMP at 0.992-1.000 of the expert and Monte Carlo MMP at 0.961-0.999 by row
+  mean. The design checks that looked at
   the true reward are listed in ``experiments/mmp_design_checks.py`` (gridworld draws with
   demonstration seeds 1000+, not this table's 10000+).
 """

@@ -246,7 +246,10 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpa
         "* The paper's \"off-roads per step\" is our wall contacts per step (sim's reward-0 event).",
         f"* MMP runs with the learners' defaults{_option_note(line)}: cutting planes and DCA on the regularised loss "
         "of Eqs. 8/17, the regulariser chosen by agreement with the demonstrated actions (`learning.margin`); no "
-        "step constant.",
+        "step constant; Eq. 9's margin is 1 on the states no demonstration visits (refitted with 0 there when that "
+        "fit is the zero reward). That margin was 0 until session 17, when it became 1 after a probe on the "
+        "driving styles (which reads their rewards, not this reproduction's; `results/styles-unvisited-probe.md`); "
+        "`results/mujoco-unvisited-0/` is this reproduction with 0.",
         "* Demonstrations are the expert's MuJoCo episodes cut to the paper's 20 steps (racetrack 1). The expert's "
         f"MuJoCo lap takes {expert['steps_to_finish']:.0f} steps, so a demonstration stops before the finish: the "
         "finish feature is never demonstrated (`apprentice race` demonstrates whole episodes instead).",

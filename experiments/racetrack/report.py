@@ -75,7 +75,14 @@ DIFFERENCES = """\
   `signs="nonnegative"`, `select="solver"`), the generalisers of Fig. 5 with the paper's settings
   (soft local homomorphism d = 1, epsilon = 0; k-NN by the nearest demonstrated states). The design
   checks of the MMP default that looked at the true reward are `experiments/mmp_design_checks.py`
-  (gridworld draws, not these tracks).
+  (gridworld draws, not these tracks). One default was changed after a probe that reads a true
+  reward: Eq. 9's margin on the states no demonstration visits (`unvisited_cost`) is 1 since
+  session 17 (0 before), after `experiments/styles/unvisited_probe.py` found the reading 0 at
+  fault on the driving styles (racetrack-1 with the rich basis and the style rewards, not this
+  figure's reward; `results/styles-unvisited-probe.md`). 1 is Eq. 9 as written, where the empirical
+  policy is zero; with 0 this figure's bootstrapped MMP earned 0.999 (racetrack-1) and 0.998
+  (racetrack-2) of the expert from one trajectory, mean over the seeds (git history of
+  results/table6.md).
 - **Generaliser caches.** `learning.generalize` keeps Eq. 24 errors and local models per process,
   so a worker's later runs reuse the LPs of its earlier ones: the soft local homomorphism's times
   in Table 5 are amortised over a worker's runs (the max is close to a cold run);

@@ -32,7 +32,7 @@ import learning
 import models
 from experiments.output import diagnostic_report_status, markdown_table
 from experiments.paired import paired
-from experiments.styles.basins import _problem, one_demonstration, rows_per_style, style_arguments
+from experiments.styles.basins import _cost, _problem, one_demonstration, rows_per_style, style_arguments
 from experiments.styles.demonstrator import style_domain, style_plan
 from experiments.styles.ties import tied_actions
 from learning import margin
@@ -59,7 +59,7 @@ def _fit_row(prob: margin.MarginProblem, mdp: MDP, weights: np.ndarray, best: fl
     return [f"{chosen['agreement']:.2f}", f"{ratio:.3f}", f"{time.process_time() - c0:.0f}"]
 
 
-def _style_rows(name: str, seeds: int) -> list[list]:
+def _style_rows(name: str, seeds: int, unvisited_cost: str | None = None) -> list[list]:
     warnings.simplefilter("ignore", learning.TrustWarning)
     dom = style_domain(racetrack(models.load_track("racetrack-1")), load_style(name))
     plan, mdp = style_plan(dom), dom.mdp
@@ -69,10 +69,11 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     for seed in range(seeds):
         trajs = mdp.check_demonstrations(one_demonstration(mdp, plan, seed))
         tied, aliased = tied_pairs(mdp, dom.weights, trajs[0], rep)
-        prob = _problem(mdp, trajs)
+        prob = _problem(mdp, trajs, unvisited_cost)
         as_learned = _fit_row(prob, mdp, dom.weights, best)
         # the learner's own problem with aliases=True (margin_problem builds it the same way)
-        without = _fit_row(replace(prob, l=deviation_cost(mdp, trajs, aliases=True).reshape(-1)), mdp, dom.weights, best)
+        free = deviation_cost(mdp, trajs, unvisited=_cost(unvisited_cost), aliases=True)
+        without = _fit_row(replace(prob, l=free.reshape(-1)), mdp, dom.weights, best)
         rows.append([name, str(seed), str(tied), str(aliased), *as_learned, *without])
         print(" | ".join(rows[-1]), flush=True)
     return rows
@@ -126,7 +127,7 @@ def _paired_line(rows: list[list], style: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = style_arguments("python -m experiments.styles.aliases", __doc__.splitlines()[0])
+    ap = style_arguments("python -m experiments.styles.aliases", __doc__.splitlines()[0], mmp="fit")
     ap.add_argument("--race", action="store_true",
                     help="also count aliases on the demonstration of `apprentice race` (its MuJoCo-estimated "
                          "model, from the model cache)")

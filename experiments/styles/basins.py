@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 import time
 import warnings
 
@@ -24,13 +25,14 @@ import numpy as np
 
 import learning
 import models
+from experiments.argtypes import UNVISITED_COSTS, add_unvisited_cost_argument
 from experiments.output import diagnostic_report_status, markdown_table
 from experiments.styles.demonstrator import style_domain, style_plan
 from experiments.styles.reproduce import DEMO_SEED
 from learning import margin
 from learning.domains.racetrack import racetrack
 from learning.domains.racetrack_styles import load_style, style_names
-from learning.mmp import bootstrapped_inputs, margin_problem
+from learning.mmp import DEFAULT_UNVISITED_COST, bootstrapped_inputs, margin_problem
 from learning.planning import solve
 
 DEMO_LENGTH = 20
@@ -41,10 +43,17 @@ def one_demonstration(mdp, plan, seed: int) -> list:
     return learning.sample_trajectories(mdp, plan, 1, DEMO_LENGTH, seed=DEMO_SEED + seed)
 
 
-def _problem(mdp, trajs) -> margin.MarginProblem:
-    """Eq. 17's data exactly as :func:`learning.bootstrapped_mmp` builds it."""
+def _problem(mdp, trajs, unvisited_cost: str | None = None) -> margin.MarginProblem:
+    """Eq. 17's data exactly as :func:`learning.bootstrapped_mmp` builds it, with Eq. 9's margin off
+    the demonstrated states ``unvisited_cost`` (``--unvisited-cost``; None: learning's default
+    reading, without its refit of a zero reward, which these diagnostics do not meet)."""
     fixed, v_hat = bootstrapped_inputs(mdp, trajs)
-    return margin_problem(mdp, trajs, expert_set="hard", fixed=fixed, v_hat=v_hat)
+    return margin_problem(mdp, trajs, expert_set="hard", fixed=fixed, v_hat=v_hat, unvisited_cost=_cost(unvisited_cost))
+
+
+def _cost(unvisited_cost: str | None) -> float:
+    """``--unvisited-cost`` as the margin's number (None: learning's default reading)."""
+    return DEFAULT_UNVISITED_COST if unvisited_cost is None else float(unvisited_cost)
 
 
 def _path_from(prob: margin.MarginProblem, lin: tuple) -> margin.Fit:
@@ -62,7 +71,7 @@ def _row(style, seed, start, fit, mdp, weights, best, cpu) -> list:
             "-" if at is None else f"{at['objective']:.5f}", f"{ratio:.3f}", str(fit.plans), f"{cpu:.0f}"]
 
 
-def _style_rows(name: str, seeds: int) -> list[list]:
+def _style_rows(name: str, seeds: int, unvisited_cost: str | None = None) -> list[list]:
     """Both starts for each seed's demonstration of one style."""
     warnings.simplefilter("ignore", learning.TrustWarning)
     base = racetrack(models.load_track("racetrack-1"))
@@ -73,7 +82,7 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     rows = []
     for seed in range(seeds):
         trajs = mdp.check_demonstrations(one_demonstration(mdp, plan, seed))
-        prob = _problem(mdp, trajs)
+        prob = _problem(mdp, trajs, unvisited_cost)
         true_u = dom.weights * prob.scale
         starts = {"default (demonstrations only)": margin._start(prob),
                   "true reward's direction (diagnostic)": prob.expert(10.0 * true_u / np.linalg.norm(true_u))[1:]}
@@ -85,18 +94,25 @@ def _style_rows(name: str, seeds: int) -> list[list]:
     return rows
 
 
-def style_arguments(prog: str, description: str) -> argparse.ArgumentParser:
-    """The options the style diagnostics share: --styles, --seeds, --jobs (one style per worker)."""
+def style_arguments(prog: str, description: str, *, mmp: str | None = None) -> argparse.ArgumentParser:
+    """The options the style diagnostics share: --styles, --seeds, --jobs (one style per worker);
+    ``mmp``: also --unvisited-cost, for the diagnostics of the MMP learners ("learner": every
+    choice; "fit", one margin problem: 0 or 1)."""
     ap = argparse.ArgumentParser(prog=prog, description=description)
     ap.add_argument("--styles", nargs="+", default=None, help="styles (default: every shipped style)")
     ap.add_argument("--seeds", type=int, default=3, help="demonstration seeds 0..N-1 (default 3)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes, one style each (default 1)")
+    if mmp:
+        add_unvisited_cost_argument(ap, UNVISITED_COSTS if mmp == "learner" else ("0", "1"))
     return ap
 
 
 def rows_per_style(style_rows, args) -> list[list]:
-    """``style_rows(name, seeds)`` for every style of ``args``, in ``args.jobs`` worker processes."""
+    """``style_rows(name, seeds)`` for every style of ``args``, in ``args.jobs`` worker processes
+    (with ``unvisited_cost=`` too when ``args`` has the option)."""
     styles = args.styles or style_names()
+    if hasattr(args, "unvisited_cost"):
+        style_rows = partial(style_rows, unvisited_cost=args.unvisited_cost)
     if args.jobs > 1:
         from concurrent.futures import ProcessPoolExecutor
 
@@ -108,7 +124,7 @@ def rows_per_style(style_rows, args) -> list[list]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = style_arguments("python -m experiments.styles.basins", __doc__.splitlines()[0])
+    ap = style_arguments("python -m experiments.styles.basins", __doc__.splitlines()[0], mmp="fit")
     ap.add_argument("--output", default=None, help="write the table to this markdown file")
     args = ap.parse_args(argv)
     rows = rows_per_style(_style_rows, args)

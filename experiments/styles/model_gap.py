@@ -32,7 +32,7 @@ FINISH = 2  # the paper basis's finish column (learning.domains.racetrack.FEATUR
 
 
 def _style_rows(name: str, seeds: int, ns: tuple[int, ...], methods: tuple[str, ...], *, track: str, samples: int,
-                episodes: int) -> list[list]:
+                episodes: int, unvisited_cost: str | None = None) -> list[list]:
     from experiments.styles.reproduce import MujocoStyle, _learn, _stochastic
     from learning.domains.racetrack_styles import load_style
 
@@ -47,7 +47,8 @@ def _style_rows(name: str, seeds: int, ns: tuple[int, ...], methods: tuple[str, 
         _, pairs = m.seed_demonstrations(seed, max(ns))
         for n in ns:
             for method in methods:
-                policy, *_ = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates))
+                policy, *_ = _learn(method, dom.mdp, pairs[:n], registry.Context(plan, dom.coordinates),
+                                    options=registry.learner_options(method, unvisited_cost))
                 raced = m.score(m.race(policy, _stochastic(method)))
                 rows.append([name, str(seed), str(n), registry.method(method).label,
                              f"{learning.policy_value(dom.mdp, policy, dom.weights) / best:.3f}",
@@ -60,7 +61,7 @@ def _style_rows(name: str, seeds: int, ns: tuple[int, ...], methods: tuple[str, 
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = style_arguments("python -m experiments.styles.model_gap", __doc__.splitlines()[0])
+    ap = style_arguments("python -m experiments.styles.model_gap", __doc__.splitlines()[0], mmp="learner")
     ap.add_argument("--n", nargs="+", type=positive_int, default=[1], help="numbers of demonstrations (default 1)")
     ap.add_argument("--methods", nargs="+", default=[registry.BOOTSTRAPPED_MMP.name, registry.MMP.name],
                     help="registry method names (default: the two MMP learners)")
