@@ -1,9 +1,10 @@
 """One learner option against learning's default, paired by seed, from ``styles.csv`` files.
 
 ``python -m experiments.styles.option_ablation --baseline A.csv [...] --variant B.csv [...]
---option TEXT [--output FILE]``: the baseline files are ``apprentice reproduce styles`` runs with
-learning's defaults, the variant files the same command with one option added (``TEXT`` names
-it, e.g. ``--unvisited-cost auto``). Seeds, n and styles being equal, both runs learn from the
+--option TEXT [--baseline-option TEXT] [--output FILE]``: the baseline files are ``apprentice
+reproduce styles`` runs with learning's defaults (or with ``--baseline-option``), the variant
+files the same command with one option added or changed (``TEXT`` names it, e.g.
+``--unvisited-cost auto``). Seeds, n and styles being equal, both runs learn from the
 same demonstrations, so each (setting, style, n, method) they share gives the mean ratio to the
 demonstrator with each, the variant's minus the baseline's per seed with a 95 % t-interval, and
 (in MuJoCo) the finish rates and how many runs the trust column flags. Then the paired
@@ -46,7 +47,7 @@ def _finish(rows) -> str:
     return "n/a" if np.all(np.isnan(rates)) else f"{np.nanmean(rates):.2f}"
 
 
-def comparison_table(baseline: list[dict], variant: list[dict]) -> str:
+def comparison_table(baseline: list[dict], variant: list[dict], base_name: str = "default") -> str:
     """Per shared (setting, style, n, method): both means, the paired difference, finish rates, flags."""
     base, var = _by_case(baseline, "baseline"), _by_case(variant, "variant")
     order = {m: i for i, m in enumerate(registry.METHODS)}
@@ -65,9 +66,9 @@ def comparison_table(baseline: list[dict], variant: list[dict]) -> str:
                       f"{sum(map(is_flagged, b))} / {sum(map(is_flagged, v))}"])
     if not table:
         raise ValueError("the baseline and variant files share no (setting, style, n, method, seed) case")
-    return markdown_table(["setting", "style", "n", "method", "seeds", "ratio, default", "ratio, option",
-                           "option minus default, per seed", "mean [95 %]", "option better", "finish rate (default / option)",
-                           "flagged runs (default / option)"], table)
+    return markdown_table(["setting", "style", "n", "method", "seeds", f"ratio, {base_name}", "ratio, option",
+                           f"option minus {base_name}, per seed", "mean [95 %]", "option better",
+                           f"finish rate ({base_name} / option)", f"flagged runs ({base_name} / option)"], table)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,20 +76,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", nargs="+", type=Path, required=True, help="styles.csv files run with the defaults")
     ap.add_argument("--variant", nargs="+", type=Path, required=True, help="styles.csv files run with the option")
     ap.add_argument("--option", required=True, help="the option the variant adds, as the report names it")
+    ap.add_argument("--baseline-option", default=None,
+                    help="the option the baseline files were run with, as the report names it (default: none, "
+                         "learning's defaults)")
     ap.add_argument("--output", default=None, help="write the report to this markdown file")
     args = ap.parse_args(argv)
     try:
         baseline, variant = read_all(args.baseline), read_all(args.variant)
-        table = comparison_table(baseline, variant)
+        table = comparison_table(baseline, variant, "baseline" if args.baseline_option else "default")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    text = (f"Ratio to the demonstrator with `{args.option}` against the default, same seeds and demonstrations. "
+    against = f"`{args.baseline_option}` (the baseline)" if args.baseline_option else "the default"
+    text = (f"Ratio to the demonstrator with `{args.option}` against {against}, same seeds and demonstrations. "
             + INTERVAL_NOTE + "\n\n" + table)
     within = "\n".join(paired_section(sorted(variant, key=lambda r: (r["setting"], r["style"], r["n"])))).rstrip()
     if within:
         text += f"\n\nWith `{args.option}`:\n\n" + re.sub(r"^## ", "### ", within, flags=re.MULTILINE)
-    return diagnostic_report_status("experiments.styles.option_ablation", f"Learner option `{args.option}` against the default",
+    return diagnostic_report_status("experiments.styles.option_ablation", f"Learner option `{args.option}` against {against}",
                                     __doc__, text, argv, args.output)
 
 
