@@ -30,7 +30,12 @@ def test_targets_name_each_n_that_misses_and_zero_weight_runs():
     assert "| 2 | 2 | 0.500 | 0.00 | NOT met | 0.537 | NOT met |" in text
     assert "NOT met at n = 2." in text
     assert "n = 2 (6.45 per step) not below n = 1 (11.90): NOT met" in text
-    assert "No run with w = 0: NOT met (1 of 4 runs)" in text
+    assert "No run with w = 0 (to the learners' precision, `learning.mmp.ZERO_REWARD`): NOT met (1 of 4 runs)" in text
+    # 1e-8 is the zero reward to the learners' precision, with the model's feature scale
+    rows[3]["weights"] = "1e-08 -2e-08 1e-07"
+    scale = np.array([1.0, 1.0, 0.04])
+    assert "NOT met (1 of 4 runs)" in "\n".join(figure._targets(figure.summarise(rows), rows[-1], rows, "", scale))
+    assert "met (0 of 4 runs)" in "\n".join(figure._targets(figure.summarise(rows), rows[-1], rows))
 
 
 def test_targets_met_when_every_n_finishes_near_the_expert():

@@ -200,7 +200,8 @@ def plot(rows: list[dict], track: str) -> bytes:
     return buf.getvalue()
 
 
-def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpal: str | None = None) -> str:
+def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpal: str | None = None,
+           scale=None) -> str:
     """The Markdown file: table, the issue's targets for bootstrapped MMP, differences from the
     paper and findings (``lpal``: the measured bootstrapped-LPAL explanation, if any)."""
     from experiments.output import markdown_table
@@ -226,7 +227,7 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpa
         f"per step, finish rate {expert['finish_rate']:.2f}.", "",
         markdown_table(["method", "n", "seeds", "reward/step (mean ± sd)", "/ expert", "steps", "walls/step",
                         "finish rate", "learn CPU s"], table), "",
-        *_targets(summary, expert, rows, line),
+        *_targets(summary, expert, rows, line, scale),
         "## What differs from the paper, and why", "",
         "* The model is not given: it is estimated from one-period MuJoCo rollouts (`abstraction.estimate_model`, "
         f"{model['samples_per_pair']} samples per pair; held-out TV {model['holdout_tv_mean']:.3f} against 50 fresh "
@@ -255,7 +256,7 @@ def report(rows: list[dict], track: str, line: str, setup: str, model: dict, lpa
         "finish feature is never demonstrated (`apprentice race` demonstrates whole episodes instead).",
         "",
         "## Findings", "",
-        *_findings(summary, expert, rows, lpal),
+        *_findings(summary, expert, rows, lpal, scale),
         "",
     ])
 
@@ -265,8 +266,18 @@ TARGET_FINISH = 0.99
 TARGET_RATIO = 0.95
 
 
-def _zero_weights(r: dict) -> bool:
-    return bool(r["weights"]) and not any(float(x) for x in str(r["weights"]).split())
+def _zero_weights(r: dict, scale=None) -> bool:
+    """Whether a run's weights are the zero reward: exactly, or with ``scale`` (the model's
+    :func:`learning.margin.feature_scale`) to the learners' precision, |w_i s_i| <=
+    :data:`learning.mmp.ZERO_REWARD` (a reward of 1e-8 ties every action as w = 0 does)."""
+    if not r["weights"]:
+        return False
+    w = np.array([float(x) for x in str(r["weights"]).split()])
+    if scale is None or len(scale) != len(w):
+        return not np.any(w)
+    from learning.mmp import ZERO_REWARD
+
+    return bool(np.max(np.abs(w * scale)) <= ZERO_REWARD)
 
 
 def _option_note(line: str) -> str:
@@ -276,7 +287,7 @@ def _option_note(line: str) -> str:
     return f", but with `--unvisited-cost {found.group(1)}` (Eq. 9's margin off the demonstrated states)" if found else ""
 
 
-def _targets(summary: dict, expert: dict, rows: list[dict], line: str = "") -> list[str]:
+def _targets(summary: dict, expert: dict, rows: list[dict], line: str = "", scale=None) -> list[str]:
     """Bootstrapped MMP against its targets: finish rate and share of the expert at every n,
     the largest n not below n = 1, no run with w = 0."""
     ns = sorted(n for (m, n) in summary if m == BOOT_MMP)
@@ -297,7 +308,7 @@ def _targets(summary: dict, expert: dict, rows: list[dict], line: str = "") -> l
 
     first, last = summary[(BOOT_MMP, ns[0])]["reward_per_step"][0], summary[(BOOT_MMP, ns[-1])]["reward_per_step"][0]
     runs = [r for r in rows if r["method"] == BOOT_MMP]
-    zero = [r for r in runs if _zero_weights(r)]
+    zero = [r for r in runs if _zero_weights(r, scale)]
     lines = [
         "## Targets (bootstrapped MMP, the learners' default" + (", here with an option" if _option_note(line) else "")
         + ")", "",
@@ -311,11 +322,12 @@ def _targets(summary: dict, expert: dict, rows: list[dict], line: str = "") -> l
         lines.append(f"* n = {ns[-1]} ({last:.2f} per step) not below n = {ns[0]} ({first:.2f}): "
                      + ("met" if last >= first else f"NOT met ({last - first:+.2f} per step)")
                      + _paired(rows, ns[0], ns[-1]) + ".")
-    lines += [f"* No run with w = 0: " + ("met" if not zero else "NOT met") + f" ({len(zero)} of {len(runs)} runs).", ""]
+    lines += [f"* No run with w = 0 (to the learners' precision, `learning.mmp.ZERO_REWARD`): "
+              + ("met" if not zero else "NOT met") + f" ({len(zero)} of {len(runs)} runs).", ""]
     return lines
 
 
-def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = None) -> list[str]:
+def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = None, scale=None) -> list[str]:
     """Data-driven remarks on the table (which claims of section 7.6 carry over to MuJoCo)."""
     def ratio(key: str, n: int) -> float:
         return summary[(key, n)]["reward_per_step"][0] / expert["reward_per_step"] if (key, n) in summary else float("nan")
@@ -361,7 +373,7 @@ def _findings(summary: dict, expert: dict, rows: list[dict], lpal: str | None = 
     for entry in (e for e in reversed(METHODS) if e.method.learner in (learning.mmp, learning.bootstrapped_mmp)):
         key, label = entry.key, entry.label
         runs = [r for r in rows if r["method"] == key]
-        stuck = [r for r in runs if _zero_weights(r)]
+        stuck = [r for r in runs if _zero_weights(r, scale)]
         if runs:
             fails = [r for r in runs if r["finish_rate"] < 0.5]
             both = sum(1 for r in fails if r in stuck)
@@ -487,11 +499,13 @@ def _lpal_text(track: str, samples: int, n_max: int) -> str:
 def _write_report(rows: list[dict], track: str, samples: int, line: str, setup: str, out: Path, keys) -> int:
     from experiments.output import atomic_write_bytes, atomic_write_text
 
-    _, _, _, model_report, _ = _setup(track, samples)
+    from learning.margin import feature_scale
+
+    _, _, mdp, model_report, _ = _setup(track, samples)
     n_max = max(int(r["n_trajectories"]) for r in rows if r["method"] != "expert")
     lpal = _lpal_text(track, samples, n_max) if BOOT_LPAL in keys else None
     atomic_write_bytes(out / "mujoco.png", plot(rows, track))
-    text = report(rows, track, line, setup, model_report.summary(), lpal)
+    text = report(rows, track, line, setup, model_report.summary(), lpal, feature_scale(mdp))
     atomic_write_text(out / "mujoco.md", text)
     print(text)
     print(f"wrote {out / 'mujoco.png'}, {out / 'mujoco.md'}")
