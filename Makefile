@@ -67,7 +67,8 @@ reproduce: $(STAMP)
 # The driving-style files of results/ (issue 17; many hours on 2 cores), each stamped
 # with its own command; results/styles-discussion.md reads them.
 reproduce-styles: $(STAMP)
-	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 5 --n 1 3 10 --methods bootstrapped-mmp mmp lpal bootstrapped-lpal --jobs 1 --unvisited-cost 0 --out results/styles-racetrack
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 5 --n 1 3 10 --methods bootstrapped-mmp mmp lpal bootstrapped-lpal --jobs 2 --out results/styles-racetrack
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 5 --n 1 3 10 --methods bootstrapped-mmp mmp lpal bootstrapped-lpal --jobs 1 --unvisited-cost 0 --out results/styles-racetrack-unvisited-0
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods bootstrapped-mmp mmp --jobs 2 --out results/styles-racetrack-grid
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods bootstrapped-mmp mmp --jobs 3 --unvisited-cost 0 --out results/styles-racetrack-grid-unvisited-0
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods bootstrapped-maxent-irl maxent-irl --jobs 2 --out results/styles-maxent-racetrack
@@ -75,7 +76,8 @@ reproduce-styles: $(STAMP)
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods knn knn-euclidean soft-local-homomorphism maximum-entropy complete-policy --jobs 2 --out results/styles-generalisers-grid
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods lpal bootstrapped-lpal lpal+knn lpal+knn-euclidean lpal+soft-local-homomorphism lpal+maximum-entropy lpal+complete-policy --jobs 3 --out results/styles-lpal-grid
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --methods regression lpal+regression --jobs 3 --out results/styles-regression-grid
-	$(VENV)/bin/apprentice reproduce styles --settings racetrack --styles cautious keep-right --seeds 5 --n 1 --demo-length 40 --methods bootstrapped-mmp mmp --jobs 2 --unvisited-cost 0 --out results/styles-racetrack-40
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --styles cautious keep-right --seeds 5 --n 1 --demo-length 40 --methods bootstrapped-mmp mmp --jobs 2 --out results/styles-racetrack-40
+	$(VENV)/bin/apprentice reproduce styles --settings racetrack --styles cautious keep-right --seeds 5 --n 1 --demo-length 40 --methods bootstrapped-mmp mmp --jobs 2 --unvisited-cost 0 --out results/styles-racetrack-40-unvisited-0
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-mmp mmp --episodes 20 --jobs 2 --out results/styles-mujoco
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-mmp mmp --episodes 20 --jobs 1 --unvisited-cost 0 --out results/styles-mujoco-unvisited-0
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --jobs 1 --out results/styles-maxent-mujoco
@@ -92,7 +94,8 @@ reproduce-styles: $(STAMP)
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --unvisited-cost 1 --episodes 20 --demonstrator servo --jobs 3 --out results/styles-servo-unvisited-1
 	$(VENV)/bin/apprentice reproduce styles --settings racetrack --seeds 10 --n 1 5 10 --methods bootstrapped-mmp mmp --unvisited-cost auto --jobs 3 --out results/styles-racetrack-unvisited-auto
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 10 --n 1 --methods lpal bootstrapped-lpal knn lpal+knn knn-euclidean lpal+knn-euclidean soft-local-homomorphism lpal+soft-local-homomorphism maximum-entropy lpal+maximum-entropy regression lpal+regression complete-policy lpal+complete-policy --episodes 20 --jobs 3 --out results/styles-mujoco-generalisers
-	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 1 --unvisited-cost 0 --out results/styles-servo
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 2 --out results/styles-servo
+	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --demonstrator servo --jobs 1 --unvisited-cost 0 --out results/styles-servo-unvisited-0
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-maxent-irl maxent-irl --episodes 20 --demonstrator servo --jobs 1 --out results/styles-maxent-servo
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --jobs 2
 	$(VENV)/bin/apprentice reproduce styles --settings mujoco --seeds 3 --n 1 5 --methods bootstrapped-mmp mmp --episodes 20 --jobs 3 --unvisited-cost 0 --out results/styles-unvisited-0
@@ -109,7 +112,7 @@ reproduce-styles: $(STAMP)
 	$(PY) -m experiments.styles.ties --seeds 3 --output results/styles-ties.md
 	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco-unvisited-0/styles.csv results/styles-mujoco-n2-5/styles.csv results/styles-mujoco-n10/styles.csv results/styles-racetrack-grid-unvisited-0/styles.csv --baseline-option "--unvisited-cost 0" --variant results/styles-mujoco-unvisited-1/styles.csv results/styles-mujoco-n5-unvisited-1/styles.csv results/styles-mujoco-n10-unvisited-1/styles.csv results/styles-racetrack-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1.md
 	$(PY) -m experiments.styles.option_ablation --baseline results/styles-mujoco-unvisited-0/styles.csv results/styles-racetrack-grid-unvisited-0/styles.csv --baseline-option "--unvisited-cost 0" --variant results/styles-mujoco-unvisited-auto/styles.csv results/styles-racetrack-unvisited-auto/styles.csv --option "--unvisited-cost auto" --output results/styles-unvisited-auto.md
-	$(PY) -m experiments.styles.option_ablation --baseline results/styles-servo/styles.csv --baseline-option "--unvisited-cost 0" --variant results/styles-servo-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1-servo.md
+	$(PY) -m experiments.styles.option_ablation --baseline results/styles-servo-unvisited-0/styles.csv --baseline-option "--unvisited-cost 0" --variant results/styles-servo-unvisited-1/styles.csv --option "--unvisited-cost 1" --output results/styles-unvisited-1-servo.md
 	$(PY) -m experiments.styles.unvisited_probe --output results/styles-unvisited-probe.md
 	$(PY) -m experiments.styles.unvisited_probe --cases racer:9:1 --output results/styles-unvisited-probe-racer9.md
 	$(PY) -m experiments.styles.segment_ablation --seeds 3 --length 20 --styles cautious keep-right racer --output results/styles-segment-ablation.md

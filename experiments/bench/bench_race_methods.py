@@ -133,4 +133,8 @@ WHERE_THE_TIME_GOES = [
     "nothing else in the learn takes measurable time. Left as it is: another solver, ordering or tolerance "
     "returns another point of the optimal face, which would move the regression column of Tables 1 "
     "and 3.",
+    "- 2026-12-22: every method under the target, regression and lpal+regression included, with no change "
+    "to them: this VM ran about 2-3x faster than on 2026-12-21 (bootstrapped MaxEnt IRL, unchanged, "
+    "9.2 s then). Read the CPU column against the day's machine: on the slower day's VM these two were "
+    "over.",
 ]
