@@ -196,9 +196,11 @@ def _literal(unvisited_cost):
     return DEFAULT_UNVISITED_COST if unvisited_cost is None else unvisited_cost
 
 
-def _is_zero(fit: margin.Fit) -> bool:
-    """Whether the fit's reward is zero to the solvers' precision (every policy optimal for it)."""
-    return float(np.max(np.abs(fit.u), initial=0.0)) <= ZERO_REWARD
+def is_zero_reward(u) -> bool:
+    """Whether weights ``u`` in per-step normalised units (w times
+    :func:`learning.margin.feature_scale`) are the zero reward to the solvers' precision: every
+    policy is optimal for them, as for w = 0."""
+    return float(np.max(np.abs(np.asarray(u, float)), initial=0.0)) <= ZERO_REWARD
 
 
 def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost, name: str,
@@ -212,9 +214,9 @@ def _learn_dca(mdp: MDP, demos, *, expert_set: str, rho, unvisited_cost, name: s
     if unvisited_cost is None:
         costs = (DEFAULT_UNVISITED_COST,)
         fits = [fit_with(costs[0])]
-        if _is_zero(fits[0]):
+        if is_zero_reward(fits[0].u):
             costs, fits = (*costs, FALLBACK_UNVISITED_COST), [*fits, fit_with(FALLBACK_UNVISITED_COST)]
-        i = 1 if len(fits) > 1 and not _is_zero(fits[1]) else 0
+        i = 1 if len(fits) > 1 and not is_zero_reward(fits[1].u) else 0
     else:
         costs = AUTO_UNVISITED_COSTS if unvisited_cost == "auto" else (float(unvisited_cost),)
         fits = [fit_with(c) for c in costs]
@@ -338,9 +340,8 @@ def _check_optimizer(mdp: MDP, optimizer: str, rho, q, lam, step, schedule, iter
     one_of("optimizer", optimizer, OPTIMIZERS)
     if rho is not None:
         positive("rho", rho)
-    if unvisited_cost is None:
-        unvisited_cost = DEFAULT_UNVISITED_COST
-    elif isinstance(unvisited_cost, str):
+    unvisited_cost = _literal(unvisited_cost)
+    if isinstance(unvisited_cost, str):
         if unvisited_cost != "auto":
             raise ValueError(f"unvisited_cost must be a number or 'auto', got {unvisited_cost!r}")
         if optimizer != "dca":

@@ -268,16 +268,16 @@ TARGET_RATIO = 0.95
 
 def _zero_weights(r: dict, scale=None) -> bool:
     """Whether a run's weights are the zero reward: exactly, or with ``scale`` (the model's
-    :func:`learning.margin.feature_scale`) to the learners' precision, |w_i s_i| <=
-    :data:`learning.mmp.ZERO_REWARD` (a reward of 1e-8 ties every action as w = 0 does)."""
+    :func:`learning.margin.feature_scale`) to the learners' precision
+    (:func:`learning.mmp.is_zero_reward` of w s: a reward of 1e-8 ties every action as w = 0 does)."""
     if not r["weights"]:
         return False
     w = np.array([float(x) for x in str(r["weights"]).split()])
     if scale is None or len(scale) != len(w):
         return not np.any(w)
-    from learning.mmp import ZERO_REWARD
+    from learning.mmp import is_zero_reward
 
-    return bool(np.max(np.abs(w * scale)) <= ZERO_REWARD)
+    return is_zero_reward(w * scale)
 
 
 def _option_note(line: str) -> str:

@@ -73,7 +73,7 @@ def comparison_table(baseline: list[dict], variant: list[dict], base_name: str =
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.styles.option_ablation", description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", nargs="+", type=Path, required=True, help="styles.csv files run with the defaults")
+    ap.add_argument("--baseline", nargs="+", type=Path, required=True, help="styles.csv files run with the defaults (or with --baseline-option)")
     ap.add_argument("--variant", nargs="+", type=Path, required=True, help="styles.csv files run with the option")
     ap.add_argument("--option", required=True, help="the option the variant adds, as the report names it")
     ap.add_argument("--baseline-option", default=None,
